@@ -1,0 +1,48 @@
+"""Rasterise navigation states into RGB frames with numpy (no display, no OpenGL).
+
+Walls are dark boxes, each agent a disc of its radius and its goal a smaller disc of the same colour
+(as in the paper's Fig. 1: large and small same-coloured circles).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .scenario import Scenario
+
+__all__ = ["AGENT_COLOURS", "render_frames"]
+
+#: tab10-like palette, one colour per agent (cycled).
+AGENT_COLOURS = np.array(
+    [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+     (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)],
+    dtype=np.uint8,
+)
+_BACKGROUND = np.array((245, 245, 240), dtype=np.uint8)
+_WALL = np.array((60, 60, 70), dtype=np.uint8)
+
+
+def render_frames(scenario: Scenario, pos: np.ndarray, goal: np.ndarray, pixels_per_unit: int = 64) -> np.ndarray:
+    """Frames ``uint8 [B, H, W, 3]`` for agent positions and goals ``[B, n, 2]`` (world coordinates)."""
+    x0, y0, x1, y1 = scenario.bounds
+    W = max(1, int(round((x1 - x0) * pixels_per_unit)))
+    H = max(1, int(round((y1 - y0) * pixels_per_unit)))
+    xs = x0 + (np.arange(W) + 0.5) / pixels_per_unit
+    ys = y1 - (np.arange(H) + 0.5) / pixels_per_unit  # image row 0 is the top of the world
+    B, n = pos.shape[:2]
+    frame = np.broadcast_to(_BACKGROUND, (H, W, 3)).copy()
+    walls = np.asarray(scenario.wall_boxes, dtype=np.float64).reshape(-1, 4)
+    in_x = (xs[None, :] >= walls[:, 0:1]) & (xs[None, :] <= walls[:, 2:3])  # [Wl, W]
+    in_y = (ys[None, :] >= walls[:, 1:2]) & (ys[None, :] <= walls[:, 3:4])  # [Wl, H]
+    wall_mask = (in_y[:, :, None] & in_x[:, None, :]).any(0)
+    frame[wall_mask] = _WALL
+    frames = np.broadcast_to(frame, (B, H, W, 3)).copy()
+    colours = AGENT_COLOURS[np.arange(n) % len(AGENT_COLOURS)]  # [n, 3]
+    for centres, radius in ((goal, 0.45 * scenario.agent_radius), (pos, scenario.agent_radius)):
+        dx = xs[None, None, None, :] - centres[..., 0, None, None]  # [B, n, 1, W]
+        dy = ys[None, None, :, None] - centres[..., 1, None, None]  # [B, n, H, 1]
+        inside = dx * dx + dy * dy <= radius * radius  # [B, n, H, W]
+        # the highest-index agent covering a pixel wins
+        top = np.where(inside.any(1), n - 1 - np.argmax(inside[:, ::-1], axis=1), -1)  # [B, H, W]
+        covered = top >= 0
+        frames[covered] = colours[top[covered]]
+    return frames
