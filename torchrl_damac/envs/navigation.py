@@ -38,7 +38,9 @@ class NavigationEnv(EnvBase):
             code was built on; semi-implicit Euler) or ``"position_first"`` (mpe2).
         max_speed: optional speed cap (MPE ``max_speed``); ``None`` as in MPE's default entity.
         n_rays, sensor_range, sensor_resolution: wall-range sensors, see :class:`NavigationWorld`.
-        compile: wrap the raw step in ``torch.compile`` (faster at large batches; the first steps compile).
+        compile_step: wrap the raw physics step in ``torch.compile`` (several times faster; the first
+            step compiles for a few seconds). TorchRL's own ``compile=`` (whole ``step_and_maybe_reset``)
+            also works on top.
     """
 
     batch_locked = True
@@ -56,7 +58,7 @@ class NavigationEnv(EnvBase):
         n_rays: int = 8,
         sensor_range: float = 1.0,
         sensor_resolution: float = 0.02,
-        compile: bool = False,
+        compile_step: bool = False,
     ):
         if isinstance(num_envs, bool) or int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -74,12 +76,12 @@ class NavigationEnv(EnvBase):
         )
         self.dtype = dtype
         self.n_agents = n = self.scenario.n_agents
-        self._raw_step = torch.compile(self.world.step, dynamic=False) if compile else self.world.step
+        self._raw_step = torch.compile(self.world.step, dynamic=False) if compile_step else self.world.step
         self._make_specs()
         B = self.batch_size
-        self.pos = torch.zeros(*B, n, 2, device=device, dtype=dtype)
-        self.vel = torch.zeros_like(self.pos)
-        self.goal = torch.zeros_like(self.pos)
+        # rows x, y, vx, vy, gx, gy, each a contiguous [n, B] plane (see envs/physics.py for why)
+        self.state = torch.zeros(6, n, *B, device=device, dtype=dtype)
+        self._goal = torch.zeros(*B, n, 2, device=device, dtype=dtype)  # [B, n, 2] copy of (gx, gy)
         self.steps = torch.zeros(*B, dtype=torch.int64, device=device)
         self._generator = torch.Generator(device=device)
         self._set_seed(seed)
@@ -113,10 +115,29 @@ class NavigationEnv(EnvBase):
             seed = int(torch.empty((), dtype=torch.int64).random_().item())
         self._generator.manual_seed(int(seed) % (2**63))
 
+    # ------------------------------------------------------------------ state
+    @property
+    def pos(self) -> torch.Tensor:
+        """Agent centres ``[B, n, 2]`` (a new tensor)."""
+        return self.state[0:2].permute(2, 1, 0).contiguous()
+
+    @property
+    def vel(self) -> torch.Tensor:
+        """Agent velocities ``[B, n, 2]`` (a new tensor)."""
+        return self.state[2:4].permute(2, 1, 0).contiguous()
+
+    @property
+    def goal(self) -> torch.Tensor:
+        """Goals ``[B, n, 2]``."""
+        return self._goal
+
+    def _observe(self) -> torch.Tensor:
+        return self.world.observe(*self.state.unbind(0))
+
     # ---------------------------------------------------------------- reset/step
-    def _output(self, obs, reward=None, truncated=None) -> TensorDictBase:
+    def _output(self, obs, position, reward=None, truncated=None) -> TensorDictBase:
         B, n = self.batch_size, self.n_agents
-        agents = {"observation": obs, "position": self.pos, "goal": self.goal}
+        agents = {"observation": obs, "position": position, "goal": self._goal}
         if reward is not None:
             agents["reward"] = reward.unsqueeze(-1)
         if truncated is None:
@@ -135,21 +156,20 @@ class NavigationEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         B = self.batch_size[0]
-        pos, goal = self.world.sample_episode(B, self._generator)
+        start, goal = self.world.sample_episode(B, self._generator)  # [B, n, 2] each
+        fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0)  # [6, n, B]
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(B)
         if mask is None:
-            self.pos, self.goal = pos, goal
-            self.vel = torch.zeros_like(pos)
+            self.state = fresh.contiguous()
+            self._goal = goal
             self.steps = torch.zeros_like(self.steps)
         else:
-            m = mask.view(B, 1, 1)
-            self.pos = torch.where(m, pos, self.pos)
-            self.goal = torch.where(m, goal, self.goal)
-            self.vel = torch.where(m, torch.zeros_like(self.vel), self.vel)
-            self.steps = torch.where(mask, torch.zeros_like(self.steps), self.steps)
-        return self._output(self.world.observe(self.pos, self.vel, self.goal))
+            self.state = torch.where(mask.view(1, 1, B), fresh, self.state)
+            self._goal = torch.where(mask.view(B, 1, 1), goal, self._goal)
+            self.steps = torch.where(mask, 0, self.steps)
+        return self._output(self._observe(), self.pos)
 
     def _check_action(self, action) -> torch.Tensor:
         expected = (*self.batch_size, self.n_agents)
@@ -172,10 +192,12 @@ class NavigationEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._check_action(tensordict.get(("agents", "action")))
-        self.pos, self.vel, obs, reward = self._raw_step(self.pos, self.vel, self.goal, action)
+        x, y, vx, vy, gx, gy = self.state.unbind(0)
+        x, y, vx, vy, obs, reward = self._raw_step(x, y, vx, vy, gx, gy, action)
+        self.state = torch.stack((x, y, vx, vy, gx, gy))
         self.steps = self.steps + 1
         truncated = (self.steps >= self.scenario.max_steps).unsqueeze(-1)
-        return self._output(obs, reward, truncated)
+        return self._output(obs, torch.stack((x, y), -1).transpose(0, 1), reward, truncated)
 
     # --------------------------------------------------------------- rendering
     def render(self, mode: str = "rgb_array", env_index: int | None = None, pixels_per_unit: int = 64):
@@ -192,17 +214,18 @@ class NavigationEnv(EnvBase):
     def set_state(self, pos, vel=None, goal=None, steps=None) -> None:
         """Overwrite the physical state (tests, oracles, replays). Shapes ``[B, n, 2]`` / ``[B]``."""
         like = dict(device=self.device, dtype=self.dtype)
-        self.pos = torch.as_tensor(pos, **like).reshape_as(self.pos).clone()
-        if vel is not None:
-            self.vel = torch.as_tensor(vel, **like).reshape_as(self.vel).clone()
-        if goal is not None:
-            self.goal = torch.as_tensor(goal, **like).reshape_as(self.goal).clone()
+        shape = (*self.batch_size, self.n_agents, 2)
+        pos = torch.as_tensor(pos, **like).reshape(shape)
+        vel = self.vel if vel is None else torch.as_tensor(vel, **like).reshape(shape)
+        goal = self._goal if goal is None else torch.as_tensor(goal, **like).reshape(shape)
+        self.state = torch.cat((pos, vel, goal), -1).permute(2, 1, 0).contiguous()
+        self._goal = goal.clone()
         if steps is not None:
             self.steps = torch.as_tensor(steps, device=self.device, dtype=torch.int64).reshape_as(self.steps).clone()
 
     def observation_now(self) -> TensorDictBase:
         """The reset-style output for the current (possibly injected) state."""
-        return self._output(self.world.observe(self.pos, self.vel, self.goal))
+        return self._output(self._observe(), self.pos)
 
 
 def make_env(

@@ -1,8 +1,12 @@
 """Batched MPE physics for disc agents among axis-aligned walls, as pure tensor functions.
 
-Every function takes tensors with leading batch dimensions ``[*B, n_agents, ...]`` and loops over
-neither environments, agents nor pairs. Constants and formulas are MPE's (``mpe2`` 1.1.1,
-``_mpe_utils/core.py``):
+State is kept as separate x and y *planes*, each ``[n, *B]``: agents first, environments last
+(structure of arrays). Every pairwise term ``[n, n, *B]`` or ``[W, n, *B]`` then runs over one long
+contiguous innermost dimension, which is what makes the step fast on a CPU: compiled, the agent
+contact force over ``[n, n, B]`` ran about 4x faster than over ``[B, n, n]``, and the wall force over
+x/y planes about 4x faster than over ``[B, n, W, 2]`` (B=4096, n=6, one thread).
+No function loops over environments, agents or pairs. Constants and formulas are MPE's (``mpe2``
+1.1.1, ``_mpe_utils/core.py``):
 
 * five discrete actions ``[no-op, -x, +x, -y, +y]`` give a force ``direction * sensitivity``
   (``sensitivity = 5.0``);
@@ -27,7 +31,6 @@ import torch.nn.functional as F
 __all__ = [
     "MPEConstants",
     "ACTION_DIRECTIONS",
-    "action_force",
     "agent_contact_forces",
     "wall_contact_forces",
     "integrate",
@@ -71,133 +74,123 @@ class MPEConstants:
             raise ValueError(f"MPEConstants.max_speed must be > 0 or None, got {self.max_speed!r}")
 
 
-def action_force(action: torch.Tensor, directions: torch.Tensor, sensitivity: float) -> torch.Tensor:
-    """Force of discrete actions.
-
-    Args:
-        action: int64 ``[*B, n]`` in ``[0, 5)``.
-        directions: ``[5, 2]`` table (:data:`ACTION_DIRECTIONS` as a tensor).
-        sensitivity: MPE's ``accel`` default, 5.0.
-
-    Returns:
-        ``[*B, n, 2]`` force.
-    """
-    return directions[action] * sensitivity
-
-
-def _softplus_contact(gap: torch.Tensor, k: float) -> torch.Tensor:
+def _penetration(gap: torch.Tensor, k: float) -> torch.Tensor:
     """``k * softplus(-gap / k)``: MPE's penetration depth for a signed gap ``d - d_min``."""
-    return F.softplus((-gap / k).clamp_min(_SOFTPLUS_FLOOR)) * k
+    # threshold 40, not torch's default 20: above 20 torch returns x itself and drops log1p(e^-x) ~ 2e-9,
+    # a deviation from MPE's logaddexp that contacts amplify; above 40 it is below float64 resolution
+    return F.softplus((-gap / k).clamp_min(_SOFTPLUS_FLOOR), threshold=40.0) * k
 
 
-def agent_contact_forces(pos: torch.Tensor, radius: float, contact_force: float, k: float) -> torch.Tensor:
+def agent_contact_forces(
+    x: torch.Tensor, y: torch.Tensor, radius: float, contact_force: float, k: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Sum of MPE contact forces on every agent from every other agent.
 
     Args:
-        pos: ``[*B, n, 2]`` agent centres.
+        x, y: ``[n, *B]`` agent centres.
         radius: agent radius (all agents equal), so ``d_min = 2 * radius``.
 
     Returns:
-        ``[*B, n, 2]``: ``sum_j contact_force * (p_i - p_j) / d_ij * k softplus(-(d_ij - d_min) / k)``.
+        ``(fx, fy)``, each ``[n, *B]``:
+        ``sum_{j != i} contact_force * (p_i - p_j) / d_ij * k softplus(-(d_ij - 2 r) / k)``.
     """
-    delta = pos.unsqueeze(-2) - pos.unsqueeze(-3)  # [*B, n, n, 2], delta[i, j] = p_i - p_j
-    dist = delta.square().sum(-1).sqrt()  # [*B, n, n]
-    n = pos.shape[-2]
-    not_self = ~torch.eye(n, dtype=torch.bool, device=pos.device)
-    safe = torch.where(not_self, dist, torch.ones_like(dist)).clamp_min(1e-12)
-    magnitude = contact_force * _softplus_contact(safe - 2 * radius, k) / safe
-    magnitude = torch.where(not_self, magnitude, torch.zeros_like(magnitude))
-    return (delta * magnitude.unsqueeze(-1)).sum(-2)
+    dx = x.unsqueeze(1) - x.unsqueeze(0)  # [n, n, *B], dx[i, j] = x_i - x_j
+    dy = y.unsqueeze(1) - y.unsqueeze(0)
+    n = x.shape[0]
+    not_self = ~torch.eye(n, dtype=torch.bool, device=x.device).reshape(n, n, *([1] * (x.dim() - 1)))
+    dist = torch.where(not_self, (dx * dx + dy * dy).sqrt(), 1.0).clamp_min(1e-12)
+    magnitude = torch.where(not_self, contact_force * _penetration(dist - 2 * radius, k) / dist, 0.0)
+    return (dx * magnitude).sum(1), (dy * magnitude).sum(1)
 
 
-def _box_offset(pos: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
-    """``p - closest point of each box``: ``[*B, n, W, 2]`` for ``pos [*B, n, 2]``, ``boxes [W, 4]``."""
-    p = pos.unsqueeze(-2)
-    closest = torch.maximum(torch.minimum(p, boxes[:, 2:]), boxes[:, :2])
-    return p - closest
+def _box_planes(boxes: torch.Tensor, ndim: int):
+    """Split ``[W, 4]`` boxes into four ``[W, 1, ..., 1]`` planes broadcasting against ``[n, *B]``."""
+    planes = boxes.reshape(boxes.shape[0], *([1] * ndim), 4)
+    return planes[..., 0], planes[..., 1], planes[..., 2], planes[..., 3]
 
 
 def wall_contact_forces(
-    pos: torch.Tensor, boxes: torch.Tensor, radius: float, contact_force: float, k: float
-) -> torch.Tensor:
+    x: torch.Tensor, y: torch.Tensor, boxes: torch.Tensor, radius: float, contact_force: float, k: float
+) -> tuple[torch.Tensor, torch.Tensor]:
     """MPE-style soft contact force of every wall box on every agent.
 
     The distance is from the agent's centre to the closest point of the box, ``d_min = radius``.
 
     Args:
-        pos: ``[*B, n, 2]``.
+        x, y: ``[n, *B]`` agent centres.
         boxes: ``[W, 4]`` ``(x_min, y_min, x_max, y_max)``.
 
     Returns:
-        ``[*B, n, 2]`` summed over walls.
+        ``(fx, fy)``, each ``[n, *B]``, summed over walls.
     """
     if boxes.shape[0] == 0:
-        return torch.zeros_like(pos)
-    delta = _box_offset(pos, boxes)  # [*B, n, W, 2]
-    dist = delta.square().sum(-1).sqrt().clamp_min(1e-12)
-    magnitude = contact_force * _softplus_contact(dist - radius, k) / dist
-    return (delta * magnitude.unsqueeze(-1)).sum(-2)
+        return torch.zeros_like(x), torch.zeros_like(y)
+    lo_x, lo_y, hi_x, hi_y = _box_planes(boxes, x.dim())
+    dx = x - torch.maximum(torch.minimum(x, hi_x), lo_x)  # [W, n, *B]: x minus the box's closest x
+    dy = y - torch.maximum(torch.minimum(y, hi_y), lo_y)
+    dist = (dx * dx + dy * dy).sqrt().clamp_min(1e-12)
+    magnitude = contact_force * _penetration(dist - radius, k) / dist
+    return (dx * magnitude).sum(0), (dy * magnitude).sum(0)
 
 
-def integrate(
-    pos: torch.Tensor, vel: torch.Tensor, force: torch.Tensor, c: MPEConstants
-) -> tuple[torch.Tensor, torch.Tensor]:
+def integrate(x, y, vx, vy, fx, fy, c: MPEConstants):
     """One explicit Euler step with damping and optional speed cap, in the order ``c.integrator`` names.
 
     ``velocity_first``: ``v = (1 - damping) v + F/m dt; clamp; p += v dt``.
     ``position_first`` (mpe2): ``p += v dt; v = (1 - damping) v + F/m dt; clamp``.
+
+    Returns ``(x, y, vx, vy)``, each of the input shape (``[n, *B]``).
     """
-    new_vel = vel * (1 - c.damping) + force * (c.dt / c.mass)
+    new_vx = vx * (1 - c.damping) + fx * (c.dt / c.mass)
+    new_vy = vy * (1 - c.damping) + fy * (c.dt / c.mass)
     if c.max_speed is not None:
-        speed = new_vel.square().sum(-1, keepdim=True).sqrt()
-        new_vel = torch.where(speed > c.max_speed, new_vel / speed.clamp_min(1e-12) * c.max_speed, new_vel)
+        speed = (new_vx * new_vx + new_vy * new_vy).sqrt()
+        scale = torch.where(speed > c.max_speed, c.max_speed / speed.clamp_min(1e-12), 1.0)
+        new_vx, new_vy = new_vx * scale, new_vy * scale
     if c.integrator == "velocity_first":
-        return pos + new_vel * c.dt, new_vel
-    return pos + vel * c.dt, new_vel
+        return x + new_vx * c.dt, y + new_vy * c.dt, new_vx, new_vy
+    return x + vx * c.dt, y + vy * c.dt, new_vx, new_vy
 
 
-def clamp_to_free_space(
-    old_pos: torch.Tensor, new_pos: torch.Tensor, vel: torch.Tensor, inflated: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Swept, axis-separated clamp of a move against solid boxes.
+def _sweep(a0, a1, b, lo_a, hi_a, lo_b, hi_b, lo_bound, hi_bound):
+    """Move along one axis from ``a0`` to ``a1`` at cross coordinate ``b``; stop at the first face.
 
-    The move from ``old_pos`` (outside every box) to ``new_pos`` is applied along x first and then
+    Boxes whose open extent along the other axis contains ``b`` block the move. Returns the clamped
+    coordinate and whether the move was stopped, each ``[n, *B]``.
+    """
+    eps = 1e-9
+    across = (b > lo_b) & (b < hi_b)  # [W, n, *B]
+    ahead = torch.where(across & (lo_a >= a0 - eps) & (lo_a < a1), lo_a, float("inf")).amin(0)
+    behind = torch.where(across & (hi_a <= a0 + eps) & (hi_a > a1), hi_a, float("-inf")).amax(0)
+    clamped = torch.minimum(torch.maximum(a1, behind), ahead).clamp(lo_bound, hi_bound)
+    return clamped, clamped != a1
+
+
+def clamp_to_free_space(x0, y0, x1, y1, vx, vy, inflated: torch.Tensor, free_bounds):
+    """Swept, axis-separated clamp of a move against solid boxes and the world bounds.
+
+    The move from ``(x0, y0)`` (outside every box) to ``(x1, y1)`` is applied along x first and then
     along y; along each axis the centre stops at the first face it would cross, and the velocity
     component along that axis is zeroed. A centre that starts outside every box therefore ends
     outside every box (touching allowed), whatever the step length: no tunnelling.
 
     Args:
-        old_pos, new_pos, vel: ``[*B, n, 2]``.
-        inflated: ``[W, 4]`` boxes already inflated by the agent radius.
+        x0, y0, x1, y1, vx, vy: ``[n, *B]``.
+        inflated: ``[W, 4]`` wall boxes already inflated by the agent radius.
+        free_bounds: ``(x_min, y_min, x_max, y_max)`` the centres must stay in (bounds shrunk by the radius).
 
     Returns:
-        ``(pos, vel)`` after the clamp, each ``[*B, n, 2]``.
+        ``(x, y, vx, vy)`` after the clamp, each ``[n, *B]``.
     """
-    lo_x, lo_y, hi_x, hi_y = inflated.unbind(-1)  # each [W]
-    x0, y0 = old_pos[..., 0], old_pos[..., 1]
-    x1, y1 = new_pos[..., 0], new_pos[..., 1]
-    vx, vy = vel[..., 0], vel[..., 1]
-    eps = 1e-9
-
-    def sweep(a0, a1, b, lo_a, hi_a, lo_b, hi_b):
-        # boxes whose open extent along the other axis contains b block motion along this axis
-        a0_, a1_, b_ = a0.unsqueeze(-1), a1.unsqueeze(-1), b.unsqueeze(-1)  # [*B, n, 1]
-        across = (b_ > lo_b) & (b_ < hi_b)
-        inf = torch.full_like(a1_, float("inf"))
-        ahead = torch.where(across & (lo_a >= a0_ - eps) & (lo_a < a1_), lo_a, inf).amin(-1)
-        behind = torch.where(across & (hi_a <= a0_ + eps) & (hi_a > a1_), hi_a, -inf).amax(-1)
-        clamped = torch.minimum(torch.maximum(a1, behind), ahead)
-        return clamped, clamped != a1
-
-    x, hit_x = sweep(x0, x1, y0, lo_x, hi_x, lo_y, hi_y)
-    y, hit_y = sweep(y0, y1, x, lo_y, hi_y, lo_x, hi_x)
-    vx = torch.where(hit_x, torch.zeros_like(vx), vx)
-    vy = torch.where(hit_y, torch.zeros_like(vy), vy)
-    return torch.stack((x, y), -1), torch.stack((vx, vy), -1)
+    lo_x, lo_y, hi_x, hi_y = _box_planes(inflated, x0.dim())
+    bx0, by0, bx1, by1 = free_bounds
+    x, hit_x = _sweep(x0, x1, y0, lo_x, hi_x, lo_y, hi_y, bx0, bx1)
+    y, hit_y = _sweep(y0, y1, x, lo_y, hi_y, lo_x, hi_x, by0, by1)
+    return x, y, torch.where(hit_x, 0.0, vx), torch.where(hit_y, 0.0, vy)
 
 
 def inside_boxes(pos: torch.Tensor, boxes: torch.Tensor) -> torch.Tensor:
-    """Whether each centre lies strictly inside any box: bool ``[*B, n]``."""
+    """Whether each centre ``[*B, n, 2]`` lies strictly inside any box ``[W, 4]``: bool ``[*B, n]``."""
     p = pos.unsqueeze(-2)
     inside = (p > boxes[:, :2]).all(-1) & (p < boxes[:, 2:]).all(-1)
     return inside.any(-1)

@@ -17,7 +17,7 @@ __all__ = ["ray_directions", "ray_distances", "RangeTable"]
 
 def ray_directions(n_rays: int, dtype=torch.float32) -> torch.Tensor:
     """``[K, 2]`` unit vectors at angles ``2 pi k / K``, starting along +x, counter-clockwise."""
-    angles = torch.arange(n_rays, dtype=torch.float64) * (2 * math.pi / n_rays)
+    angles = torch.arange(n_rays, dtype=torch.float64) * (2 * math.pi / max(n_rays, 1))
     dirs = torch.stack((angles.cos(), angles.sin()), -1)
     dirs[dirs.abs() < 1e-12] = 0.0
     return dirs.to(dtype)
@@ -94,13 +94,13 @@ class RangeTable:
         self.table = self.table.to(device=device, dtype=dtype)
         return self
 
-    def cell_index(self, pos: torch.Tensor) -> torch.Tensor:
-        """Flat raster index of the cell holding each position: int64 ``[*B, n]``."""
-        ix = ((pos[..., 0] - self.x0) / self.resolution).long().clamp(0, self.nx - 1)
-        iy = ((pos[..., 1] - self.y0) / self.resolution).long().clamp(0, self.ny - 1)
+    def cell_index(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """Flat raster index of the cell holding each position ``x, y`` (any shape): int64, same shape."""
+        ix = ((x - self.x0) * (1.0 / self.resolution)).long().clamp(0, self.nx - 1)
+        iy = ((y - self.y0) * (1.0 / self.resolution)).long().clamp(0, self.ny - 1)
         return iy * self.nx + ix
 
-    def lookup(self, pos: torch.Tensor) -> torch.Tensor:
-        """Readings ``[*B, n, K]`` at the raster cell nearest to each position ``[*B, n, 2]``."""
-        idx = self.cell_index(pos)
+    def lookup(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """Readings ``[*S, K]`` at the raster cell holding each position ``x, y [*S]``."""
+        idx = self.cell_index(x, y)
         return self.table[idx.reshape(-1)].reshape(*idx.shape, self.table.shape[-1])

@@ -1,7 +1,9 @@
 """The navigation world: one batched step of physics, observations and rewards, without TorchRL.
 
 :class:`NavigationWorld` holds a scenario's constant tensors (walls, sensor table, spawn areas) and
-offers pure methods over state tensors ``pos, vel, goal`` of shape ``[B, n, 2]``. The TorchRL
+offers pure methods over state *planes* ``x, y, vx, vy, gx, gy``, each ``[n, B]`` (agents first; see
+:mod:`torchrl_damac.envs.physics` for why), returning observations and rewards in the env's
+``[B, n, ...]`` layout. The TorchRL
 environment (:mod:`torchrl_damac.envs.navigation`) and the PettingZoo view both call it, and
 benchmarks time :meth:`NavigationWorld.step` as the raw step.
 
@@ -27,7 +29,6 @@ import torch
 from .physics import (
     ACTION_DIRECTIONS,
     MPEConstants,
-    action_force,
     agent_contact_forces,
     clamp_to_free_space,
     integrate,
@@ -76,17 +77,20 @@ class NavigationWorld:
         self.sensor_range = float(sensor_range)
         self.obs_dim = 6 + 2 * (n - 1) + self.n_rays
         fkw = dict(device=self.device, dtype=dtype)
-        self.directions = torch.tensor(ACTION_DIRECTIONS, **fkw)
+        directions = torch.tensor(ACTION_DIRECTIONS, **fkw)
+        self.direction_x, self.direction_y = directions[:, 0].contiguous(), directions[:, 1].contiguous()
         self.walls = scenario.walls.to(**fkw)
-        solid = scenario.solid_boxes
         r = self.radius
-        self.inflated = (solid + torch.tensor([-r, -r, r, r])).to(**fkw)
-        self.range_table = RangeTable(scenario.bounds, solid, self.n_rays, self.sensor_range, sensor_resolution)
+        self.inflated = (self.walls + torch.tensor([-r, -r, r, r], **fkw)).contiguous()
+        b = scenario.bounds
+        self.free_bounds = (b[0] + r, b[1] + r, b[2] - r, b[3] - r)
+        self.range_table = RangeTable(b, scenario.solid_boxes, self.n_rays, self.sensor_range, sensor_resolution)
         self.range_table.to(self.device, dtype)
-        # others[i] lists the agents j != i in index order: [n, n - 1]
-        idx = torch.arange(n)
-        self.others = torch.stack([torch.cat((idx[:i], idx[i + 1:])) for i in range(n)]).to(self.device)
-        self.not_self = ~torch.eye(n, dtype=torch.bool, device=self.device)
+        # flat indices i * n + j of the pairs j != i, agent-major: [n (n - 1)]
+        pairs = torch.arange(n * n).reshape(n, n)
+        self.not_self = ~torch.eye(n, dtype=torch.bool)
+        self.others_flat = pairs[self.not_self].to(self.device)
+        self.not_self_planes = self.not_self.unsqueeze(-1).to(self.device)  # [n, n, 1]
         self._build_areas(fkw)
 
     # ---------------------------------------------------------------- spawning
@@ -115,7 +119,7 @@ class NavigationWorld:
         return point.reshape(*route.shape, 2)
 
     def sample_episode(self, batch: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-        """Draw starts and goals for ``batch`` environments: ``(pos, goal)``, each ``[batch, n, 2]``.
+        """Draw starts and goals for ``batch`` environments: ``(start, goal)``, each ``[batch, n, 2]``.
 
         Each agent draws a route uniformly, then a box of the route's area with probability
         proportional to its area, then a point uniformly in that box shrunk by the agent radius.
@@ -125,43 +129,56 @@ class NavigationWorld:
         return self._sample_in("spawn", route, generator), self._sample_in("goal", route, generator)
 
     # -------------------------------------------------------------------- step
-    def forces(self, pos: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        """Total force on every agent ``[B, n, 2]``: action, agent contacts, wall contacts."""
+    def forces(self, x, y, action):
+        """Total force ``(fx, fy)`` on every agent, planes ``[n, B]``: action, agent and wall contacts.
+
+        ``action`` is int64 ``[n, B]``.
+        """
         c = self.constants
-        force = action_force(action, self.directions, c.sensitivity)
-        force = force + agent_contact_forces(pos, self.radius, c.contact_force, c.contact_margin)
-        return force + wall_contact_forces(pos, self.walls, self.radius, c.contact_force, c.contact_margin)
+        fx = self.direction_x[action] * c.sensitivity
+        fy = self.direction_y[action] * c.sensitivity
+        ax, ay = agent_contact_forces(x, y, self.radius, c.contact_force, c.contact_margin)
+        wx, wy = wall_contact_forces(x, y, self.walls, self.radius, c.contact_force, c.contact_margin)
+        return fx + ax + wx, fy + ay + wy
 
-    def physics(self, pos: torch.Tensor, vel: torch.Tensor, action: torch.Tensor):
-        """One MPE step with solid walls: ``(pos, vel) -> (pos', vel')``, each ``[B, n, 2]``."""
-        new_pos, new_vel = integrate(pos, vel, self.forces(pos, action), self.constants)
-        return clamp_to_free_space(pos, new_pos, new_vel, self.inflated)
+    def physics(self, x, y, vx, vy, action):
+        """One MPE step with solid walls on planes ``[n, B]``: ``(x, y, vx, vy) -> (x', y', vx', vy')``."""
+        fx, fy = self.forces(x, y, action)
+        x1, y1, vx, vy = integrate(x, y, vx, vy, fx, fy, self.constants)
+        return clamp_to_free_space(x, y, x1, y1, vx, vy, self.inflated, self.free_bounds)
 
-    def observe(self, pos: torch.Tensor, vel: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Observations ``[B, n, obs_dim]`` (layout in the module docstring)."""
-        rel = pos.unsqueeze(-3) - pos.unsqueeze(-2)  # [B, n, n, 2], rel[b, i, j] = p_j - p_i
-        others = rel.gather(-2, self.others.expand(*pos.shape[:-2], -1, -1).unsqueeze(-1).expand(
-            *pos.shape[:-2], self.n_agents, self.n_agents - 1, 2))
-        parts = [vel, pos, goal - pos, others.flatten(-2)]
+    def observe(self, x, y, vx, vy, gx, gy) -> torch.Tensor:
+        """Observations ``[B, n, obs_dim]`` (layout in the module docstring) from planes ``[n, B]``."""
+        n = self.n_agents
+        own = torch.stack((vx, vy, x, y, gx - x, gy - y), -1)  # [n, B, 6]
+        # rel[i, j] = p_j - p_i for the pairs j != i: [n (n - 1), B]
+        rel_x = (x.unsqueeze(0) - x.unsqueeze(1)).flatten(0, 1)[self.others_flat]
+        rel_y = (y.unsqueeze(0) - y.unsqueeze(1)).flatten(0, 1)[self.others_flat]
+        others = torch.stack((rel_x, rel_y), -1).reshape(n, n - 1, -1, 2).permute(0, 2, 1, 3)  # [n, B, n-1, 2]
+        parts = [own, others.flatten(-2)]
         if self.n_rays:
-            parts.append(self.range_table.lookup(pos) / self.sensor_range)
-        return torch.cat(parts, -1)
+            parts.append(self.range_table.lookup(x, y) * (1.0 / self.sensor_range))  # [n, B, K]
+        return torch.cat(parts, -1).transpose(0, 1).contiguous()
 
-    def events(self, pos: torch.Tensor, goal: torch.Tensor):
-        """Per-agent distance to goal, collision count and at-goal flag, each ``[B, n]``."""
-        dist = (pos - goal).square().sum(-1).sqrt()
-        pair = (pos.unsqueeze(-2) - pos.unsqueeze(-3)).square().sum(-1)  # [B, n, n] squared
-        collisions = ((pair < (2 * self.radius) ** 2) & self.not_self).sum(-1)
+    def events(self, x, y, gx, gy):
+        """Per-agent distance to goal, collision count and at-goal flag: planes ``[n, B]``."""
+        dist = ((x - gx).square() + (y - gy).square()).sqrt()
+        pair = (x.unsqueeze(1) - x.unsqueeze(0)).square() + (y.unsqueeze(1) - y.unsqueeze(0)).square()
+        collisions = ((pair < (2 * self.radius) ** 2) & self.not_self_planes).sum(1)  # [n, B]
         return dist, collisions, dist < self.scenario.goal_radius
 
-    def reward(self, pos: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Per-agent reward ``[B, n]`` at the state ``pos`` (formula in the module docstring)."""
+    def reward(self, x, y, gx, gy) -> torch.Tensor:
+        """Per-agent reward ``[B, n]`` at the state given as planes ``[n, B]`` (formula in the module docstring)."""
         w = self.scenario.reward
-        dist, collisions, at_goal = self.events(pos, goal)
-        team = at_goal.sum(-1, keepdim=True).to(pos.dtype)
-        return -w.distance * dist - w.collision * collisions.to(pos.dtype) + w.at_goal * team
+        dist, collisions, at_goal = self.events(x, y, gx, gy)
+        team = at_goal.sum(0, keepdim=True).to(x.dtype)  # [1, B]: agents at their goal, given to all
+        return (team * w.at_goal - dist * w.distance - collisions.to(x.dtype) * w.collision).t()
 
-    def step(self, pos: torch.Tensor, vel: torch.Tensor, goal: torch.Tensor, action: torch.Tensor):
-        """The raw step: ``(pos', vel', obs', reward')`` with obs ``[B, n, obs_dim]`` and reward ``[B, n]``."""
-        pos, vel = self.physics(pos, vel, action)
-        return pos, vel, self.observe(pos, vel, goal), self.reward(pos, goal)
+    def step(self, x, y, vx, vy, gx, gy, action):
+        """The raw step on planes ``[n, B]`` with actions ``[B, n]`` (the env's layout).
+
+        Returns ``(x', y', vx', vy', obs', reward')``: planes ``[n, B]``, obs ``[B, n, obs_dim]`` and
+        reward ``[B, n]``.
+        """
+        x, y, vx, vy = self.physics(x, y, vx, vy, action.t())
+        return x, y, vx, vy, self.observe(x, y, vx, vy, gx, gy), self.reward(x, y, gx, gy)
