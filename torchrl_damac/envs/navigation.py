@@ -84,6 +84,7 @@ class NavigationEnv(EnvBase):
         self._goal = torch.zeros(*B, n, 2, device=device, dtype=dtype)  # [B, n, 2] copy of (gx, gy)
         self.steps = torch.zeros(*B, dtype=torch.int64, device=device)
         self._generator = torch.Generator(device=device)
+        self._restored = False
         self._set_seed(seed)
 
     # ------------------------------------------------------------------ specs
@@ -156,6 +157,9 @@ class NavigationEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         B = self.batch_size[0]
+        if self._restored:  # the first reset after restore() keeps the restored state
+            self._restored = False
+            return self._output(self._observe(), self.pos)
         start, goal = self.world.sample_episode(B, self._generator)  # [B, n, 2] each
         fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0)  # [6, n, B]
         mask = None
@@ -222,6 +226,22 @@ class NavigationEnv(EnvBase):
         self._goal = goal.clone()
         if steps is not None:
             self.steps = torch.as_tensor(steps, device=self.device, dtype=torch.int64).reshape_as(self.steps).clone()
+
+    def snapshot(self) -> dict:
+        """Everything needed to continue exactly from here: state, goals, step counters, RNG."""
+        return {"state": self.state.clone(), "goal": self._goal.clone(), "steps": self.steps.clone(),
+                "generator": self._generator.get_state()}
+
+    def restore(self, snapshot: dict) -> None:
+        """Load a :meth:`snapshot`; the next full ``reset()`` returns this state instead of sampling.
+
+        That lets a TorchRL collector, which resets its env when it is built, resume mid-run.
+        """
+        self.state = snapshot["state"].to(self.device, self.dtype).clone()
+        self._goal = snapshot["goal"].to(self.device, self.dtype).clone()
+        self.steps = snapshot["steps"].to(self.device).clone()
+        self._generator.set_state(snapshot["generator"])
+        self._restored = True
 
     def observation_now(self) -> TensorDictBase:
         """The reset-style output for the current (possibly injected) state."""

@@ -1,0 +1,15 @@
+# DAMAC (paper section IV, hyperparameters of section V-A)
+defaults:
+  - algo_schema
+name: damac
+beta: 1.0               # weight of lambda in eq. 1-3; 0 = DAMAC without domain knowledge
+lambda_reading: next    # next: lambda(o_{t+1}) (utility of where the action led) | current: lambda(o_t)
+entropy_coeff: 0.0      # entropy bonus of the policy loss (0 in DAMAC)
+gamma: 0.99             # discount
+tau: 0.001              # soft update of target critic and target policy
+lr_actor: 0.001         # Adam
+lr_critic: 0.001        # Adam
+hidden: 128             # width of the 2 hidden layers
+depth: 2                # hidden layers
+share_params: false     # one network for all agents
+max_grad_norm: null     # gradient clipping (none in the paper)

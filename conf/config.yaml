@@ -1,0 +1,21 @@
+# torchrl_damac training app: `damac-train env=bottleneck algo=damac algo.beta=0 seed=3 train.episodes=200 logger=csv`
+defaults:
+  - run_schema          # typed schema (torchrl_damac.train.config.RunConfig): unknown keys are errors
+  - env: bottleneck     # bottleneck | crossing_corridor
+  - algo: damac         # damac
+  - logger: csv         # csv | wandb | none
+  - experiment: quick   # quick (minutes on two cores) | paper (section V-A)
+  - _self_
+
+seed: 0                 # seeds networks, env starts and sampling
+device: cpu             # cpu | cuda | cuda:K | mps
+resume: null            # a run directory (or its checkpoint.pt) to continue exactly
+
+hydra:
+  run:
+    dir: outputs/${env.name}/${algo.name}_beta${algo.beta}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${env.name}/${algo.name}_beta${algo.beta}/seed${seed}
+  job:
+    chdir: false

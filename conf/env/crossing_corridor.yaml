@@ -1,0 +1,11 @@
+# Crossing Corridor (paper Fig. 1a): 6 agents, 400 steps, two rooms joined by one corridor
+defaults:
+  - env_schema
+name: crossing_corridor
+num_envs: 8               # parallel rollouts (paper: 8)
+max_steps: null           # null: the scenario's 400
+n_agents: null            # null: the scenario's 6
+integrator: velocity_first  # velocity_first (original MPE) | position_first (mpe2)
+compile_step: false       # torch.compile the physics step
+lambda_resolution: null   # lambda grid cell side; null: the map's 0.25 cells
+lambda_connectivity: 8    # 4 | 8

@@ -1,0 +1,4 @@
+# no TorchRL logger (train.csv / eval.csv and the figures are still written)
+defaults:
+  - logger_schema
+backend: none

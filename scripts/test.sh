@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Set everything up and run the test suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+. "${VENV:-.venv}/bin/activate"
+python -m pytest "$@"

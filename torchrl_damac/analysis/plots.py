@@ -1,0 +1,102 @@
+"""Reward curves and trajectory heatmaps (paper Figs. 2-4), with matplotlib's Agg backend."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from ..envs.scenario import Scenario  # noqa: E402
+
+__all__ = ["moving_average", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds"]
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """Trailing moving average (shorter windows at the start), same length as ``values``."""
+    values = np.asarray(values, dtype=np.float64)
+    if window <= 1 or values.size == 0:
+        return values
+    csum = np.cumsum(np.insert(values, 0, 0.0))
+    idx = np.arange(1, values.size + 1)
+    lo = np.maximum(0, idx - window)
+    return (csum[idx] - csum[lo]) / (idx - lo)
+
+
+def plot_reward_curve(train: dict, evaluation: dict, path: Path, title: str = "") -> Path:
+    """Episode return (sum over agents and steps) against episodes: training and greedy evaluation."""
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    if len(train.get("episode", [])):
+        ep, ret = np.asarray(train["episode"]), np.asarray(train["return"])
+        ax.plot(ep, ret, color="tab:blue", alpha=0.25, lw=0.8, label="training episodes")
+        ax.plot(ep, moving_average(ret, 10), color="tab:blue", lw=1.5, label="training (moving average)")
+    if len(evaluation.get("episode", [])):
+        ax.plot(evaluation["episode"], evaluation["return"], "o-", color="tab:red", ms=3, lw=1.2,
+                label="greedy evaluation")
+    ax.set_xlabel("episodes (across parallel rollouts)")
+    ax.set_ylabel("episode return (sum over agents and steps)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _draw_walls(ax, scenario: Scenario) -> None:
+    for x0, y0, x1, y1 in scenario.wall_boxes:
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#3c3c46", edgecolor="none", zorder=3))
+
+
+def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: Sequence[str], path: Path,
+                  bins_per_unit: int = 24) -> Path:
+    """One panel per stage: a 2D histogram of agent positions ``[..., 2]`` over the map with its walls."""
+    x0, y0, x1, y1 = scenario.bounds
+    bins = (max(1, int((x1 - x0) * bins_per_unit)), max(1, int((y1 - y0) * bins_per_unit)))
+    width = (x1 - x0) / (y1 - y0)
+    fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 0.5, 3.0), squeeze=False)
+    for ax, pos, label in zip(axes[0], positions, labels):
+        pts = np.asarray(pos).reshape(-1, 2)
+        hist, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=bins, range=[[x0, x1], [y0, y1]])
+        ax.imshow(np.log1p(hist.T), origin="lower", extent=(x0, x1, y0, y1), cmap="magma", zorder=1)
+        _draw_walls(ax, scenario)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(label, fontsize=8)
+    fig.suptitle(f"{scenario.name}: agent positions (log counts)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: int = 5) -> Path:
+    """Mean and standard deviation over seeds of evaluation returns, one line per label.
+
+    ``curves[label]`` is a list (one per seed) of ``(episodes, returns)`` pairs sharing the episodes.
+    """
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for label, runs in curves.items():
+        episodes = np.asarray(runs[0][0])
+        length = min(len(r[1]) for r in runs)
+        values = np.stack([moving_average(np.asarray(r[1][:length]), window) for r in runs])
+        mean, std = values.mean(0), values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
+        ax.plot(episodes[:length], mean, lw=1.5, label=f"{label} ({len(runs)} seeds)")
+        ax.fill_between(episodes[:length], mean - std, mean + std, alpha=0.2)
+    ax.set_xlabel("episodes (across parallel rollouts)")
+    ax.set_ylabel("greedy evaluation return")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

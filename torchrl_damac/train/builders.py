@@ -1,0 +1,66 @@
+"""Build the run's TorchRL objects from a :class:`RunConfig`: envs, networks, loss, optimisers, buffer."""
+from __future__ import annotations
+
+import torch
+from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.objectives import SoftUpdate
+
+from ..envs import make_env
+from ..modules import make_actor, make_critic
+from ..objectives import DAMACLoss
+from .config import RunConfig
+
+__all__ = ["build_env", "build_loss", "build_optimisers", "build_buffer", "scenario_overrides"]
+
+
+def scenario_overrides(cfg: RunConfig) -> dict:
+    """The scenario fields a config changes (``max_steps``, ``n_agents``)."""
+    over = {}
+    if cfg.env.max_steps is not None:
+        over["max_steps"] = cfg.env.max_steps
+    if cfg.env.n_agents is not None:
+        over["n_agents"] = cfg.env.n_agents
+    return over
+
+
+def build_env(cfg: RunConfig, num_envs: int, seed: int):
+    """The batched scenario env with the lambda transform (always on: beta = 0 still logs lambda)."""
+    lambda_kwargs = {"connectivity": cfg.env.lambda_connectivity}
+    if cfg.env.lambda_resolution is not None:
+        lambda_kwargs["resolution"] = cfg.env.lambda_resolution
+    return make_env(
+        cfg.env.name, num_envs=num_envs, device=cfg.device, seed=seed, domain_knowledge=True,
+        lambda_kwargs=lambda_kwargs, integrator=cfg.env.integrator, compile_step=cfg.env.compile_step,
+        **scenario_overrides(cfg),
+    )
+
+
+def build_loss(cfg: RunConfig, n_agents: int, obs_dim: int, n_actions: int) -> DAMACLoss:
+    """Actor, counterfactual critic and :class:`DAMACLoss` with its TD(0) estimator."""
+    a = cfg.algo
+    net = dict(share_params=a.share_params, num_cells=a.hidden, depth=a.depth, device=cfg.device)
+    actor = make_actor(n_agents, obs_dim, n_actions, **net)
+    critic = make_critic(n_agents, obs_dim, n_actions, **net)
+    loss = DAMACLoss(actor, critic, beta=a.beta, lambda_reading=a.lambda_reading, entropy_coeff=a.entropy_coeff)
+    loss.make_value_estimator(gamma=a.gamma)
+    return loss
+
+
+def build_optimisers(cfg: RunConfig, loss: DAMACLoss):
+    """Adam for the actor and for the critic (paper: lr 1e-3 each) and the soft target updater."""
+    actor_params = list(loss.actor_network_params.values(True, True))
+    critic_params = list(loss.qvalue_network_params.values(True, True))
+    optimisers = {
+        "actor": torch.optim.Adam(actor_params, lr=cfg.algo.lr_actor),
+        "critic": torch.optim.Adam(critic_params, lr=cfg.algo.lr_critic),
+    }
+    return optimisers, SoftUpdate(loss, tau=cfg.algo.tau)
+
+
+def build_buffer(cfg: RunConfig) -> TensorDictReplayBuffer:
+    """Uniform replay with replacement (as MAAC samples), stored in memory."""
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(cfg.train.buffer_size, device=cfg.device),
+        sampler=RandomSampler(),
+        batch_size=cfg.train.batch_size,
+    )

@@ -1,0 +1,165 @@
+"""Typed configuration of a training run, validated before anything is built.
+
+The dataclasses mirror ``conf/``: ``conf/env/*.yaml`` fills :class:`EnvConfig`, ``conf/algo/*.yaml``
+:class:`AlgoConfig`, ``conf/logger/*.yaml`` :class:`LoggerConfig` and ``conf/experiment/*.yaml`` the
+:class:`TrainConfig` (under ``train``). They are registered with Hydra's ConfigStore as schemas, so a
+key that does not exist is an error at composition; :meth:`RunConfig.validate` then checks values.
+Everything below ``train/`` takes these dataclasses, so a run can be configured without Hydra::
+
+    cfg = RunConfig(env=EnvConfig(name="bottleneck"), train=TrainConfig(episodes=16))
+    Trainer(cfg, run_dir="runs/demo").train()
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import torch
+
+__all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS", "register_configs"]
+
+#: algorithms this version of the app can train
+ALGORITHMS = ("damac",)
+
+
+@dataclass
+class EnvConfig:
+    """Scenario and environment options."""
+
+    name: str = "bottleneck"  # registered scenario: bottleneck | crossing_corridor
+    num_envs: int = 8  # parallel rollouts (the paper: 8)
+    max_steps: Optional[int] = None  # episode length; None keeps the scenario's (400 / 200)
+    n_agents: Optional[int] = None  # None keeps the scenario's (6 / 3)
+    integrator: str = "velocity_first"  # velocity_first (original MPE) | position_first (mpe2)
+    compile_step: bool = False  # torch.compile the physics step (pays off at many envs)
+    lambda_resolution: Optional[float] = None  # lambda grid cell side; None = the map's cell
+    lambda_connectivity: int = 8  # 4 or 8
+
+
+@dataclass
+class AlgoConfig:
+    """DAMAC's hyperparameters (paper section V-A)."""
+
+    name: str = "damac"
+    beta: float = 1.0  # weight of the utility lambda (eq. 1-3); 0 recovers plain MARL
+    lambda_reading: str = "next"  # next: lambda(o_{t+1}) | current: lambda(o_t)
+    entropy_coeff: float = 0.0
+    gamma: float = 0.99
+    tau: float = 1e-3  # soft target update of critic and policy
+    lr_actor: float = 1e-3
+    lr_critic: float = 1e-3
+    hidden: int = 128
+    depth: int = 2
+    share_params: bool = False  # one actor / critic for all agents instead of one each
+    max_grad_norm: Optional[float] = None
+
+
+@dataclass
+class TrainConfig:
+    """Budget and schedule; MAAC's counting (reference-facts, MAAC section)."""
+
+    episodes: int = 10_000  # counted across all parallel rollouts
+    buffer_size: int = 1_000_000
+    batch_size: int = 1024
+    steps_per_update: int = 100  # env steps, counted across rollouts, between update cycles
+    updates_per_cycle: int = 4  # gradient steps per cycle (critic and policies, then targets)
+    steps_per_batch: int = 10  # parallel steps per collector batch; must divide the episode length
+    eval_every: int = 200  # episodes between evaluations (0: only at the end)
+    eval_episodes: int = 8  # greedy episodes per evaluation, on fixed seeds
+    eval_seed: int = 12345
+    checkpoint_every: int = 500  # episodes between checkpoints (0: only at the end)
+    checkpoint_buffer: bool = True  # save the replay buffer with the checkpoint (exact resume)
+    heatmap_episodes: int = 8  # evaluation episodes whose positions make one heatmap
+    progress: bool = True  # tqdm progress bar
+    threads: int = 1  # torch intra-op threads
+
+
+@dataclass
+class LoggerConfig:
+    """A TorchRL logger besides the always-written metrics CSV files."""
+
+    backend: str = "csv"  # csv | wandb | none
+    project: str = "torchrl_damac"
+    offline: bool = True  # wandb without network
+
+
+@dataclass
+class RunConfig:
+    env: EnvConfig = field(default_factory=EnvConfig)
+    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    seed: int = 0
+    device: str = "cpu"
+    resume: Optional[str] = None  # a run directory or checkpoint file to continue
+
+    def validate(self) -> "RunConfig":
+        """Raise ``ValueError`` naming the first bad value and what is allowed."""
+        from ..envs import SCENARIOS
+
+        def bad(key, value, allowed):
+            raise ValueError(f"config {key}={value!r} is not allowed: {allowed}")
+
+        e, a, t, lg = self.env, self.algo, self.train, self.logger
+        if e.name not in SCENARIOS:
+            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)}")
+        if e.num_envs < 1:
+            bad("env.num_envs", e.num_envs, "must be >= 1")
+        if e.max_steps is not None and e.max_steps < 1:
+            bad("env.max_steps", e.max_steps, "must be >= 1 or null")
+        if e.integrator not in ("velocity_first", "position_first"):
+            bad("env.integrator", e.integrator, "velocity_first or position_first")
+        if e.lambda_connectivity not in (4, 8):
+            bad("env.lambda_connectivity", e.lambda_connectivity, "4 or 8")
+        if a.name not in ALGORITHMS:
+            bad("algo.name", a.name, f"known algorithms are {list(ALGORITHMS)}")
+        if a.beta < 0:
+            bad("algo.beta", a.beta, "beta must be >= 0 (0 recovers plain MARL)")
+        if a.lambda_reading not in ("next", "current"):
+            bad("algo.lambda_reading", a.lambda_reading, "next or current")
+        if not 0 <= a.gamma <= 1:
+            bad("algo.gamma", a.gamma, "must be in [0, 1]")
+        if not 0 < a.tau <= 1:
+            bad("algo.tau", a.tau, "must be in (0, 1]")
+        for key in ("lr_actor", "lr_critic"):
+            if not getattr(a, key) > 0:
+                bad(f"algo.{key}", getattr(a, key), "must be > 0")
+        if a.entropy_coeff < 0:
+            bad("algo.entropy_coeff", a.entropy_coeff, "must be >= 0")
+        if t.episodes <= 0:
+            bad("train.episodes", t.episodes, "must be > 0")
+        if t.batch_size < 1:
+            bad("train.batch_size", t.batch_size, "must be >= 1")
+        if t.batch_size > t.buffer_size:
+            bad("train.batch_size", t.batch_size, f"must not exceed train.buffer_size={t.buffer_size}")
+        for key in ("steps_per_update", "updates_per_cycle", "steps_per_batch", "eval_episodes", "threads"):
+            if getattr(t, key) < 1:
+                bad(f"train.{key}", getattr(t, key), "must be >= 1")
+        for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):
+            if getattr(t, key) < 0:
+                bad(f"train.{key}", getattr(t, key), "must be >= 0")
+        if lg.backend not in ("csv", "wandb", "none"):
+            bad("logger.backend", lg.backend, "csv, wandb or none")
+        try:
+            device = torch.device(self.device)
+        except RuntimeError as err:
+            raise ValueError(f"config device={self.device!r} is not a torch device: {err}") from None
+        if device.type == "cuda" and (not torch.cuda.is_available()
+                                      or (device.index or 0) >= torch.cuda.device_count()):
+            bad("device", self.device, f"CUDA devices available here: {torch.cuda.device_count()}; use device=cpu")
+        if device.type not in ("cpu", "cuda", "mps"):
+            bad("device", self.device, "cpu, cuda[:k] or mps")
+        if device.type == "mps" and not torch.backends.mps.is_available():
+            bad("device", self.device, "MPS is not available here; use device=cpu")
+        return self
+
+
+def register_configs() -> None:
+    """Store the schemas in Hydra's ConfigStore (called by the app before composing)."""
+    from hydra.core.config_store import ConfigStore
+
+    cs = ConfigStore.instance()
+    cs.store(name="run_schema", node=RunConfig)
+    cs.store(group="env", name="env_schema", node=EnvConfig)
+    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
+    cs.store(group="logger", name="logger_schema", node=LoggerConfig)

@@ -1,0 +1,329 @@
+"""The training loop: plain Python over TorchRL objects, usable without Hydra.
+
+Counting follows MAAC, whose hyperparameters the paper uses: episodes and env steps are counted
+across all parallel rollouts; once the buffer holds one batch, an *update cycle* of
+``updates_per_cycle`` gradient steps (each on a fresh uniform batch, critic and policies, then both
+targets by ``SoftUpdate``) fires for every ``steps_per_update`` env steps collected.
+
+A run directory receives ``train.csv`` (one row per finished episode), ``eval.csv`` (one row per
+greedy evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
+``trajectories/`` (evaluation positions), ``checkpoint.pt`` and ``config.yaml``. A checkpoint holds
+weights, targets, optimisers, the replay buffer, the env state and every RNG stream, so
+``resume`` continues exactly: K more episodes after a resume equal episodes K+1.. of an unbroken run.
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.collectors import Collector
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..analysis.episodes import step_quantities
+from ..analysis.plots import plot_heatmaps, plot_reward_curve
+from .builders import build_buffer, build_env, build_loss, build_optimisers
+from .config import RunConfig
+
+__all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
+
+TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
+                 "loss_actor", "loss_qvalue", "td_error", "advantage", "wall_time")
+EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
+_LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage")
+
+
+class _CsvTable:
+    """Append-only CSV with a header; ``truncate_after(episode)`` drops rows a resumed run will redo."""
+
+    def __init__(self, path: Path, columns):
+        self.path, self.columns = Path(path), tuple(columns)
+        if not self.path.exists():
+            with self.path.open("w", newline="") as f:
+                csv.writer(f).writerow(self.columns)
+
+    def append(self, row: dict) -> None:
+        with self.path.open("a", newline="") as f:
+            csv.writer(f).writerow([_fmt(row.get(c, "")) for c in self.columns])
+
+    def read(self) -> dict[str, np.ndarray]:
+        with self.path.open() as f:
+            rows = list(csv.DictReader(f))
+        return {c: np.array([float(r[c]) if r[c] != "" else np.nan for r in rows]) for c in self.columns}
+
+    def truncate_after(self, episode: int) -> None:
+        with self.path.open() as f:
+            rows = list(csv.reader(f))
+        keep = [rows[0]] + [r for r in rows[1:] if int(float(r[0])) <= episode]
+        tmp = self.path.with_suffix(".tmp")
+        with tmp.open("w", newline="") as f:
+            csv.writer(f).writerows(keep)
+        os.replace(tmp, self.path)
+
+
+def _fmt(value):
+    if isinstance(value, float):
+        return repr(value)
+    return value
+
+
+class Trainer:
+    """Train DAMAC on a navigation scenario.
+
+    Args:
+        cfg: the validated run configuration.
+        run_dir: where artifacts go (created).
+        logger: an optional TorchRL logger (``CSVLogger``, ``WandbLogger``...) receiving the same scalars.
+    """
+
+    def __init__(self, cfg: RunConfig, run_dir, logger=None):
+        self.cfg = cfg.validate()
+        self.run_dir = Path(run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        (self.run_dir / "trajectories").mkdir(exist_ok=True)
+        self.logger = logger
+        t = cfg.train
+        torch.set_num_threads(t.threads)
+        torch.manual_seed(cfg.seed)
+        self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
+        self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
+        self.scenario = self.env.base_env.scenario
+        if self.scenario.max_steps % t.steps_per_batch:
+            raise ValueError(
+                f"config train.steps_per_batch={t.steps_per_batch} must divide the episode length "
+                f"{self.scenario.max_steps} (so that checkpoints and episode ends fall on batch ends)"
+            )
+        spec = self.env.full_observation_spec_unbatched["agents", "observation"]
+        n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
+        self.loss = build_loss(cfg, self.scenario.n_agents, spec.shape[-1], n_actions)
+        self.actor = self.loss.actor_network
+        self.optimisers, self.target_updater = build_optimisers(cfg, self.loss)
+        self.buffer = build_buffer(cfg)
+        self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
+        self._accum = None  # per-env sums over the running episodes
+        self._last_losses = {}
+        self.train_table = _CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
+        self.eval_table = _CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
+        self._stored_keys = None
+
+    # ------------------------------------------------------------------ updates
+    def _update_cycles_due(self, before: int, after: int) -> int:
+        if len(self.buffer) < self.cfg.train.batch_size:
+            return 0  # MAAC skips (does not defer) cycles before the buffer holds one batch
+        every = self.cfg.train.steps_per_update
+        return after // every - before // every
+
+    def update(self) -> dict:
+        """One gradient step on critic and policies from one uniform batch, then the soft target update."""
+        sample = self.buffer.sample()
+        out = self.loss(sample)
+        for opt in self.optimisers.values():
+            opt.zero_grad(set_to_none=True)
+        (out["loss_actor"] + out["loss_qvalue"]).backward()  # the two losses reach disjoint parameters
+        if self.cfg.algo.max_grad_norm is not None:
+            for group in ("actor_network_params", "qvalue_network_params"):
+                torch.nn.utils.clip_grad_norm_(list(getattr(self.loss, group).values(True, True)),
+                                               self.cfg.algo.max_grad_norm)
+        for opt in self.optimisers.values():
+            opt.step()
+        self.target_updater.step()
+        self.counters["updates"] += 1
+        return {k: float(out[k].detach()) for k in _LOSS_KEYS if k in out.keys()}
+
+    # --------------------------------------------------------------- collection
+    def _store(self, batch: TensorDictBase) -> None:
+        if self._stored_keys is None:
+            wanted = set(self.loss.in_keys) if hasattr(self.loss, "in_keys") else None
+            keys = batch.keys(True, True)
+            self._stored_keys = [k for k in keys if wanted is None or k in wanted]
+        self.buffer.extend(batch.select(*self._stored_keys).reshape(-1))
+
+    def _account(self, batch: TensorDictBase, losses: list[dict]) -> list[dict]:
+        """Add a batch ``[E, T]`` to the running episode sums; return one row per finished episode."""
+        q = step_quantities(batch, self.scenario.agent_radius, self.scenario.goal_radius)
+        sums = {k: v.sum(-1) for k, v in q.items() if k != "at_goal"}  # [E]
+        if self._accum is None:
+            self._accum = {k: torch.zeros_like(v) for k, v in sums.items()}
+        for k, v in sums.items():
+            self._accum[k] += v
+        if losses:
+            self._last_losses = {k: float(np.mean([d[k] for d in losses if k in d])) for k in losses[0]}
+        done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
+        if not bool(done.any()):
+            return []
+        steps = self.scenario.max_steps
+        rows = []
+        for e in torch.nonzero(done).flatten().tolist():
+            self.counters["episodes"] += 1
+            rows.append({
+                "episode": self.counters["episodes"], "env_steps": self.counters["env_steps"],
+                "updates": self.counters["updates"], "return": float(self._accum["reward"][e]),
+                "success": float(q["at_goal"][e, -1]), "collisions": float(self._accum["collisions"][e]),
+                "lambda": float(self._accum["lambda"][e] / steps) if "lambda" in self._accum else "",
+                "wall_time": self.counters["wall_time"], **self._last_losses,
+            })
+        for v in self._accum.values():
+            v[done] = 0
+        return rows
+
+    # --------------------------------------------------------------- evaluation
+    @torch.no_grad()
+    def evaluate(self) -> dict:
+        """Greedy episodes on the fixed evaluation seeds; returns the metrics and the positions."""
+        env = self.eval_env
+        env.set_seed(self.cfg.train.eval_seed)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            data = env.rollout(self.scenario.max_steps, self.actor, break_when_any_done=False)
+        q = step_quantities(data, self.scenario.agent_radius, self.scenario.goal_radius)
+        returns = q["reward"].sum(-1)  # [E]
+        metrics = {
+            "episode": self.counters["episodes"], "env_steps": self.counters["env_steps"],
+            "updates": self.counters["updates"], "return": float(returns.mean()),
+            "return_std": float(returns.std()) if returns.numel() > 1 else 0.0,
+            "success": float(q["at_goal"][:, -1].mean()), "collisions": float(q["collisions"].sum(-1).mean()),
+            "lambda": float(q["lambda"].mean()) if "lambda" in q else "",
+        }
+        n_heat = min(self.cfg.train.heatmap_episodes, data.shape[0])
+        positions = data.get(("next", "agents", "position"))[:n_heat].cpu().numpy()
+        np.save(self.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
+        return metrics
+
+    # -------------------------------------------------------------- checkpoints
+    def checkpoint_path(self) -> Path:
+        return self.run_dir / "checkpoint.pt"
+
+    def save_checkpoint(self) -> Path:
+        """Write everything needed to continue exactly, atomically (a crash keeps the previous one)."""
+        state = {
+            "config": dataclasses.asdict(self.cfg),
+            "counters": dict(self.counters),
+            "loss": self.loss.state_dict(),
+            "optimisers": {k: o.state_dict() for k, o in self.optimisers.items()},
+            "env": self.env.base_env.snapshot(),
+            "accum": self._accum,
+            "last_losses": self._last_losses,
+            "torch_rng": torch.get_rng_state(),
+            "buffer": None,
+        }
+        if self.cfg.train.checkpoint_buffer and len(self.buffer):
+            storage = self.buffer.storage
+            state["buffer"] = {"data": storage[: len(storage)].clone(), "writer": self.buffer._writer.state_dict()}
+        path = self.checkpoint_path()
+        tmp = path.with_suffix(".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+        return path
+
+    def load_checkpoint(self, path) -> None:
+        """Restore a :meth:`save_checkpoint`; drops metric rows logged after it."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "checkpoint.pt"
+        if not path.exists():
+            raise FileNotFoundError(f"resume={str(path)!r}: no checkpoint there (expected a run directory "
+                                    f"holding checkpoint.pt, or the file itself)")
+        state = torch.load(path, weights_only=False)
+        self.loss.load_state_dict(state["loss"])
+        for k, o in self.optimisers.items():
+            o.load_state_dict(state["optimisers"][k])
+        self.counters = dict(state["counters"])
+        self.env.base_env.restore(state["env"])
+        self._accum = state["accum"]
+        self._last_losses = state["last_losses"]
+        if state["buffer"] is not None:
+            self.buffer.extend(state["buffer"]["data"])
+            self.buffer._writer.load_state_dict(state["buffer"]["writer"])
+        self._resume_rng = state["torch_rng"]
+        episode = self.counters["episodes"]
+        self.train_table.truncate_after(episode)
+        self.eval_table.truncate_after(episode)
+
+    # --------------------------------------------------------------------- run
+    def _log(self, prefix: str, row: dict) -> None:
+        if self.logger is None:
+            return
+        for k, v in row.items():
+            if k != "episode" and isinstance(v, (int, float)):
+                self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
+
+    def train(self) -> dict:
+        """Run until ``train.episodes`` episodes; returns the last evaluation's metrics."""
+        cfg, t = self.cfg, self.cfg.train
+        E = cfg.env.num_envs
+        collector = Collector(
+            self.env, self.actor, frames_per_batch=E * t.steps_per_batch, total_frames=-1,
+            exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
+        )
+        if getattr(self, "_resume_rng", None) is not None:
+            torch.set_rng_state(self._resume_rng)  # after the collector's construction, which may draw
+        progress = _progress(t.progress, t.episodes, self.counters["episodes"], f"{self.scenario.name} beta={cfg.algo.beta}")
+        last_eval, next_eval, next_ckpt = None, self._next_multiple(t.eval_every), self._next_multiple(t.checkpoint_every)
+        start = time.perf_counter() - self.counters["wall_time"]
+        if self.counters["episodes"] == 0:  # the untrained policy: the curve's start and heatmap (a)
+            last_eval = self.evaluate()
+            self.eval_table.append(last_eval)
+            self._log("eval", last_eval)
+        it = iter(collector)
+        try:
+            while self.counters["episodes"] < t.episodes:
+                with torch.no_grad():
+                    batch = next(it)
+                self._store(batch)
+                before = self.counters["env_steps"]
+                self.counters["env_steps"] += batch.numel()
+                losses = [self.update() for _ in range(self._update_cycles_due(before, self.counters["env_steps"])
+                                                      * t.updates_per_cycle)]
+                self.counters["wall_time"] = time.perf_counter() - start
+                rows = self._account(batch, losses)
+                for row in rows:
+                    self.train_table.append(row)
+                    self._log("train", row)
+                if not rows:
+                    continue
+                episodes = self.counters["episodes"]
+                progress.update(len(rows))
+                progress.set_postfix(ret=f"{np.mean([r['return'] for r in rows]):.1f}",
+                                     sps=f"{self.counters['env_steps'] / max(self.counters['wall_time'], 1e-9):.0f}",
+                                     ups=f"{self.counters['updates'] / max(self.counters['wall_time'], 1e-9):.1f}",
+                                     refresh=False)
+                finished = episodes >= t.episodes
+                if finished or (t.eval_every and episodes >= next_eval):
+                    last_eval = self.evaluate()
+                    self.eval_table.append(last_eval)
+                    self._log("eval", last_eval)
+                    next_eval = self._next_multiple(t.eval_every)
+                if finished or (t.checkpoint_every and episodes >= next_ckpt):
+                    self.save_checkpoint()
+                    next_ckpt = self._next_multiple(t.checkpoint_every)
+        finally:
+            progress.close()
+            collector.shutdown()
+        self.write_figures()
+        return last_eval or {}
+
+    def _next_multiple(self, every: int) -> int:
+        if not every:
+            return 1 << 62
+        return (self.counters["episodes"] // every + 1) * every
+
+    def write_figures(self) -> None:
+        """The reward curve and the early / middle / late heatmaps from what the run has logged."""
+        title = f"DAMAC on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={self.cfg.seed}"
+        plot_reward_curve(self.train_table.read(), self.eval_table.read(), self.run_dir / "reward_curve.png", title)
+        files = sorted((self.run_dir / "trajectories").glob("eval_*.npy"))
+        if files:
+            picks = [files[0], files[len(files) // 2], files[-1]]
+            labels = [f"{stage}: after {int(f.stem.split('_')[1])} episodes" for stage, f in
+                      zip(("(a) early", "(b) middle", "(c) late"), picks)]
+            plot_heatmaps(self.scenario, [np.load(f) for f in picks], labels, self.run_dir / "heatmaps.png")
+
+
+def _progress(enabled: bool, total: int, initial: int, desc: str):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="ep", disable=not enabled, dynamic_ncols=True)
