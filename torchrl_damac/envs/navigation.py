@@ -161,7 +161,7 @@ class NavigationEnv(EnvBase):
             self._restored = False
             return self._output(self._observe(), self.pos)
         start, goal = self.world.sample_episode(B, self._generator)  # [B, n, 2] each
-        fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0)  # [6, n, B]
+        fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0).contiguous()  # [6, n, B]
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(B)

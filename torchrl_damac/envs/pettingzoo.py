@@ -66,12 +66,14 @@ class NavigationParallelEnv(ParallelEnv):
     def __init__(self, scenario: Scenario | str, *, render_mode: str | None = None, seed: int | None = None,
                  **overrides):
         if render_mode is not None and render_mode not in _RENDER_MODES:
-            raise ValueError(f"render_mode {render_mode!r} is not supported; allowed are None and {list(_RENDER_MODES)}")
+            raise ValueError(
+                f"render_mode {render_mode!r} is not supported; allowed are None and {list(_RENDER_MODES)}"
+            )
         for name in ("num_envs", "domain_knowledge", "lambda_kwargs", "device"):
             if name in overrides:
                 raise ValueError(
-                    f"option {name!r} is not available for the PettingZoo view (it runs one environment on the "
-                    f"CPU without transforms); use torchrl_damac.make_env for it"
+                    f"option {name!r} is not available for the PettingZoo view (it runs one environment "
+                    f"on the CPU without transforms); use torchrl_damac.make_env for it"
                 )
         nav = make_env(scenario, num_envs=1, seed=seed, **overrides)
         if not isinstance(nav, NavigationEnv):  # make_env only wraps with domain_knowledge, refused above
@@ -86,7 +88,9 @@ class NavigationParallelEnv(ParallelEnv):
                          "is_parallelizable": True}
         self._action_spaces = {a: gymnasium.spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
         low, high = self._observation_bounds()
-        self._observation_spaces = {a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents}
+        self._observation_spaces = {
+            a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents
+        }
         x0, y0, x1, y1 = self.scenario.bounds
         xy_low, xy_high = np.tile([x0, y0], n), np.tile([x1, y1], n)
         inf = np.full(2 * n, np.inf)
@@ -106,9 +110,9 @@ class NavigationParallelEnv(ParallelEnv):
         n, dim = self.scenario.n_agents, self._env.observation_spec["agents", "observation"].shape[-1]
         x0, y0, x1, y1 = self.scenario.bounds
         size = np.array([x1 - x0, y1 - y0])
-        n_rel = 1 + (n - 1)  # goal offset, then the others
-        low = np.concatenate([[-np.inf, -np.inf], [x0, y0], np.tile(-size, n_rel)])
-        high = np.concatenate([[np.inf, np.inf], [x1, y1], np.tile(size, n_rel)])
+        n_offsets = n  # the goal's offset, then the n - 1 other agents' offsets
+        low = np.concatenate([[-np.inf, -np.inf], [x0, y0], np.tile(-size, n_offsets)])
+        high = np.concatenate([[np.inf, np.inf], [x1, y1], np.tile(size, n_offsets)])
         n_rays = dim - low.size
         low = np.concatenate([low, np.zeros(n_rays)])
         high = np.concatenate([high, np.ones(n_rays)])
@@ -127,7 +131,7 @@ class NavigationParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------- reset/step
     def reset(self, seed: int | None = None, options: dict | None = None):
-        """Start an episode; ``seed`` reseeds the environment's generator. Returns ``(observations, infos)``."""
+        """Start an episode; ``seed`` reseeds the env's generator. Returns ``(observations, infos)``."""
         if seed is not None:
             self._env.set_seed(int(seed))
         self._last = self._env.reset()
@@ -147,7 +151,9 @@ class NavigationParallelEnv(ParallelEnv):
         if self._last is None:
             raise RuntimeError("step() needs an episode; call reset() first")
         if not self.agents:
-            raise RuntimeError("the episode is over (every agent was truncated at max_steps); call reset() first")
+            raise RuntimeError(
+                "the episode is over (every agent was truncated at max_steps); call reset() first"
+            )
         action = torch.as_tensor(self._action_indices(actions), dtype=torch.int64).reshape(1, -1)
         td = TensorDict({"agents": TensorDict({"action": action}, batch_size=(1, len(self.possible_agents)))},
                         batch_size=(1,))
@@ -178,7 +184,8 @@ class NavigationParallelEnv(ParallelEnv):
                 a = a.item()
             if isinstance(a, (bool, np.bool_)) or not isinstance(a, numbers.Integral):
                 raise TypeError(
-                    f"action of {agent} must be an integer in [0, {N_ACTIONS}), got {a!r} of type {type(a).__name__}"
+                    f"action of {agent} must be an integer in [0, {N_ACTIONS}), got {a!r} "
+                    f"of type {type(a).__name__}"
                 )
             if not 0 <= int(a) < N_ACTIONS:
                 raise ValueError(
@@ -195,7 +202,9 @@ class NavigationParallelEnv(ParallelEnv):
     def _infos(self) -> dict[str, dict]:
         position = self._last.get(("agents", "position"))[0].detach().cpu().numpy().astype(np.float32)
         goal = self._last.get(("agents", "goal"))[0].detach().cpu().numpy().astype(np.float32)
-        return {agent: {"position": position[i], "goal": goal[i]} for i, agent in enumerate(self.possible_agents)}
+        return {
+            agent: {"position": position[i], "goal": goal[i]} for i, agent in enumerate(self.possible_agents)
+        }
 
     # --------------------------------------------------------- state, render
     def state(self) -> np.ndarray:
@@ -208,9 +217,11 @@ class NavigationParallelEnv(ParallelEnv):
         return torch.cat([p.reshape(-1) for p in parts]).detach().cpu().numpy().astype(np.float32)
 
     def render(self):
-        """The current frame, uint8 ``[H, W, 3]``, in ``"rgb_array"`` mode; ``None`` (with a warning) without a mode."""
+        """The current frame: uint8 ``[H, W, 3]`` in ``"rgb_array"`` mode, else ``None`` and a warning."""
         if self.render_mode is None:
-            warnings.warn("render() called without a render_mode; create the env with render_mode='rgb_array'")
+            warnings.warn(
+                "render() called without a render_mode; create the env with render_mode='rgb_array'"
+            )
             return None
         return self._env.render(mode="rgb_array", env_index=0)
 
@@ -234,6 +245,7 @@ def parallel_env(scenario: Scenario | str = "bottleneck", max_cycles: int | None
     return NavigationParallelEnv(scenario, render_mode=render_mode, **kw)
 
 
-def env(scenario: Scenario | str = "bottleneck", max_cycles: int | None = None, render_mode: str | None = None, **kw):
+def env(scenario: Scenario | str = "bottleneck", max_cycles: int | None = None,
+        render_mode: str | None = None, **kw):
     """The AEC version of :func:`parallel_env`, through PettingZoo's ``parallel_to_aec``."""
     return parallel_to_aec(parallel_env(scenario, max_cycles=max_cycles, render_mode=render_mode, **kw))

@@ -159,6 +159,9 @@ def _sweep(a0, a1, b, lo_a, hi_a, lo_b, hi_b, lo_bound, hi_bound):
     coordinate and whether the move was stopped, each ``[n, *B]``.
     """
     eps = 1e-9
+    if lo_a.shape[0] == 0:  # no walls: only the bounds stop the move (amin over zero walls would fail)
+        clamped = a1.clamp(lo_bound, hi_bound)
+        return clamped, clamped != a1
     across = (b > lo_b) & (b < hi_b)  # [W, n, *B]
     ahead = torch.where(across & (lo_a >= a0 - eps) & (lo_a < a1), lo_a, float("inf")).amin(0)
     behind = torch.where(across & (hi_a <= a0 + eps) & (hi_a > a1), hi_a, float("-inf")).amax(0)

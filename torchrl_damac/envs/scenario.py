@@ -314,7 +314,14 @@ def _bottleneck(**overrides) -> Scenario:
     )
 
 
-SCENARIOS = {"crossing_corridor": _crossing_corridor, "bottleneck": _bottleneck}
+def _open_room(**overrides) -> Scenario:
+    """Not from the paper: one agent crossing an empty room, a quick sanity check for learners."""
+    kwargs = dict(n_agents=1, agent_radius=0.075, max_steps=25, goal_radius=0.1)
+    kwargs.update(overrides)
+    return Scenario.from_ascii("open_room", _read_map("open_room.txt"), routes=[("S", "G")], cell_size=0.25, **kwargs)
+
+
+SCENARIOS = {"crossing_corridor": _crossing_corridor, "bottleneck": _bottleneck, "open_room": _open_room}
 
 
 def get_scenario(scenario: "str | Scenario", **overrides) -> Scenario:

@@ -154,7 +154,7 @@ class NavigationWorld:
         # rel[i, j] = p_j - p_i for the pairs j != i: [n (n - 1), B]
         rel_x = (x.unsqueeze(0) - x.unsqueeze(1)).flatten(0, 1)[self.others_flat]
         rel_y = (y.unsqueeze(0) - y.unsqueeze(1)).flatten(0, 1)[self.others_flat]
-        others = torch.stack((rel_x, rel_y), -1).reshape(n, n - 1, -1, 2).permute(0, 2, 1, 3)  # [n, B, n-1, 2]
+        others = torch.stack((rel_x, rel_y), -1).reshape(n, n - 1, x.shape[-1], 2).permute(0, 2, 1, 3)  # [n, B, n-1, 2]
         parts = [own, others.flatten(-2)]
         if self.n_rays:
             parts.append(self.range_table.lookup(x, y) * (1.0 / self.sensor_range))  # [n, B, K]

@@ -1,0 +1,11 @@
+# Not from the paper: one agent crossing an empty room in 25 steps (a quick sanity check)
+defaults:
+  - env_schema
+name: open_room
+num_envs: 8
+max_steps: null           # null: the scenario's 25
+n_agents: null            # null: the scenario's 1
+integrator: velocity_first
+compile_step: false
+lambda_resolution: null
+lambda_connectivity: 8
