@@ -1,0 +1,105 @@
+"""Cost of the A* utility lambda (paper Algorithm 2): per env step at B = 4096, and the one-off precompute.
+
+Paper: "Domain-Aware Multiagent Reinforcement Learning in Navigation", section IV-B: lambda "can be
+trivially precomputed with minimal cost". Goal of issue 3: the transform costs under 10 % of the env
+step at B = 4096.
+
+Per scenario, in the same run and interleaved (best of the repeats):
+
+* ``env step``: the collector's loop ``env.step_and_maybe_reset`` of a ``NavigationEnv`` (physics,
+  sensors, reward, TorchRL bookkeeping), random actions;
+* ``+ AStarLambda``: the same step through ``TransformedEnv(env, AStarLambda(scenario))``;
+* ``lookup only``: ``AStarLambda._call`` on a step's output (the two cell indices and one gather);
+* ``precompute``: building ``AStarLambda(scenario)`` (rasterise, all-pairs Dijkstra, route checks,
+  normalisation), at the default resolution and finer ones.
+
+Run: ``python benchmarks/lambda_cost.py [--num-envs 4096] [--repeats 9] [--steps 20] [--threads 1]``.
+"""
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import torch
+from torchrl.envs import TransformedEnv
+
+from torchrl_damac import get_scenario, make_env
+from torchrl_damac.domain import AStarLambda
+
+SCENARIOS = ("bottleneck", "crossing_corridor")
+
+
+def time_steps(env, state, actions, steps: int) -> float:
+    """Seconds per step of the loop a collector runs: ``env.step_and_maybe_reset`` on the previous root."""
+    start = time.perf_counter()
+    for k in range(steps):
+        state[0].set(("agents", "action"), actions[k % len(actions)])
+        _, state[0] = env.step_and_maybe_reset(state[0])
+    return (time.perf_counter() - start) / steps
+
+
+def time_call(transform, next_td, steps: int) -> float:
+    start = time.perf_counter()
+    for _ in range(steps):
+        transform._call(next_td)
+    return (time.perf_counter() - start) / steps
+
+
+def time_build(scenario, resolution, repeats: int) -> tuple[float, int]:
+    times, n_free = [], 0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        transform = AStarLambda(scenario, resolution=resolution)
+        times.append(time.perf_counter() - start)
+        n_free = transform.field.grid.n_free
+    return min(times), n_free
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--num-envs", type=int, default=4096)
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--device", default="cpu")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    B = args.num_envs
+    print(f"# lambda cost: B = {B}, {args.threads} thread(s), device {args.device}, torch {torch.__version__}, "
+          f"{platform.processor() or platform.machine()}; best of {args.repeats} x {args.steps} steps (shared machine: "
+          f"the best repeat is the least disturbed)\n")
+    print("| scenario | env step (ms) | + AStarLambda (ms) | share of step | lookup only (ms) | lookup share |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name in SCENARIOS:
+        base = make_env(name, num_envs=B, device=args.device, seed=0)
+        lam = TransformedEnv(make_env(name, num_envs=B, device=args.device, seed=0), AStarLambda(name))
+        g = torch.Generator().manual_seed(0)
+        actions = torch.randint(0, 5, (16, B, base.scenario.n_agents), generator=g).to(args.device)
+        td_base, td_lam = [base.reset()], [lam.reset()]
+        time_steps(base, td_base, actions, 3)  # warm-up
+        time_steps(lam, td_lam, actions, 3)
+        plain, shaped, lookup = [], [], []
+        next_td = td_lam[0].exclude(("agents", "lambda"))
+        for _ in range(args.repeats):
+            plain.append(time_steps(base, td_base, actions, args.steps))
+            shaped.append(time_steps(lam, td_lam, actions, args.steps))
+            lookup.append(time_call(lam.transform, next_td, args.steps))
+        p, s, c = (min(x) * 1e3 for x in (plain, shaped, lookup))
+        print(f"| {name} | {p:.2f} | {s:.2f} | {(s - p) / p:+.1%} | {c:.3f} | {c / p:.1%} |")
+
+    print("\n| scenario | resolution | grid | free cells | table entries | precompute (ms) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for name in SCENARIOS:
+        scenario = get_scenario(name)
+        for resolution in (None, 0.125, 0.05):
+            seconds, n_free = time_build(scenario, resolution, repeats=3 if resolution == 0.05 else 5)
+            grid = AStarLambda(scenario, resolution=resolution).field.grid
+            h = scenario.cell_size if resolution is None else resolution
+            label = f"{h:g}" + (" (default)" if resolution is None else "")
+            print(f"| {name} | {label} | {grid.shape[0]} x {grid.shape[1]} | {n_free} | {n_free ** 2:.2e} | "
+                  f"{seconds * 1e3:.1f} |")
+
+
+if __name__ == "__main__":
+    main()

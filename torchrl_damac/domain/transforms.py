@@ -1,0 +1,214 @@
+"""The domain knowledge as TorchRL transforms: :class:`AStarLambda` writes lambda, :class:`LambdaRewardShaping`
+adds ``beta * lambda`` to the reward so that any TorchRL loss can use the same knowledge ("X + lambda").
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.data import Bounded, Composite
+from torchrl.envs.transforms import Transform
+
+from ..envs.scenario import Scenario, get_scenario
+from .fields import DEFAULT_MAX_TABLE_ENTRIES, GridIndex, LambdaField, Solver, lookup_lambda
+
+__all__ = ["AStarLambda", "LambdaRewardShaping"]
+
+
+def _as_key(key: NestedKey) -> NestedKey:
+    return key if isinstance(key, str) else tuple(key)
+
+
+class AStarLambda(Transform):
+    """The A* utility lambda of DAMAC (paper Algorithm 2) as an observation transform.
+
+    For each agent, lambda is the normalised shortest-path cost from the grid cell of its position
+    to the grid cell of its goal, on a coarse occupancy grid of the scenario that ignores the other
+    agents (:mod:`torchrl_damac.domain.grid`):
+
+    .. math::
+
+        \\lambda_i = 1 - \\frac{c(\\mathrm{cell}(p_i), \\mathrm{cell}(g_i))}{2 C_{max}} \\in [1/2, 1]
+
+    with ``C_max`` the largest finite path cost between two free cells of the scenario (our reading
+    of Algorithm 2, see :mod:`torchrl_damac.domain.fields`): 1 at the goal cell, strictly
+    decreasing with the path cost. All costs are precomputed in the constructor (every free cell as
+    a potential goal), so a step costs one gather over ``[*B, n]``, on the env's device.
+
+    Writes ``out_key`` (default ``("agents", "lambda")``) ``[*B, n, 1]`` at reset and after every
+    step, so collected transitions hold lambda(o_t) at the root and lambda(o_{t+1}) under
+    ``"next"``. Called directly (``forward``, e.g. as a replay-buffer transform) on data that has a
+    ``"next"`` entry it writes both.
+
+    Args:
+        scenario: the :class:`~torchrl_damac.envs.Scenario` (or its registered name) of the env.
+        resolution: grid cell side in world units; ``None`` (default) uses ``scenario.cell_size``,
+            the map's own cell (0.25 = about 1.7 agent diameters in both paper maps).
+        connectivity: 8 (default; diagonal moves cost ``sqrt(2) h``, no corner cutting) or 4.
+        solver: ``"dijkstra"`` (default: A* with a zero heuristic, all cells at once), ``"bfs"``
+            (unit step costs) or a callable ``(free_mask [ny, nx] bool, goal (row, col)) -> cost
+            grid [ny, nx]`` (``inf`` where unreachable).
+        position_key, goal_key: where the agents' positions and goals ``[*B, n, 2]`` are read.
+        out_key: where lambda ``[*B, n, 1]`` is written.
+        max_table_entries: refuse grids whose ``n_free ** 2`` lambda table is larger.
+
+    Raises:
+        ValueError, TypeError: bad resolution/connectivity/solver, a blocked spawn or goal cell, or a
+        goal unreachable from its spawn area (the message names the cells and the wall between).
+
+    Examples:
+        >>> from torchrl.envs import TransformedEnv
+        >>> from torchrl_damac import make_env
+        >>> env = make_env("bottleneck", num_envs=4, seed=0)
+        >>> env = TransformedEnv(env, AStarLambda(env.scenario))
+        >>> td = env.reset()
+        >>> td["agents", "lambda"].shape
+        torch.Size([4, 3, 1])
+        >>> bool(((td["agents", "lambda"] > 0) & (td["agents", "lambda"] <= 1)).all())
+        True
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario | str,
+        resolution: float | None = None,
+        connectivity: int = 8,
+        solver: Solver = "dijkstra",
+        position_key: NestedKey = ("agents", "position"),
+        goal_key: NestedKey = ("agents", "goal"),
+        out_key: NestedKey = ("agents", "lambda"),
+        max_table_entries: int = DEFAULT_MAX_TABLE_ENTRIES,
+    ):
+        position_key, goal_key, out_key = _as_key(position_key), _as_key(goal_key), _as_key(out_key)
+        super().__init__(in_keys=[position_key, goal_key], out_keys=[out_key])
+        self.field = LambdaField(get_scenario(scenario), resolution, connectivity, solver, max_table_entries)
+        self.register_buffer("lambda_table", torch.from_numpy(self.field.lambda_table))  # [n_free, n_free]
+        index = GridIndex.from_grid(self.field.grid)
+        self._grid_geometry = index[:-1]  # (x0, y0, resolution, nx, ny)
+        self.register_buffer("nearest_free", index.nearest_free)  # [ny * nx]
+
+    @property
+    def position_key(self) -> NestedKey:
+        return self.in_keys[0]
+
+    @property
+    def goal_key(self) -> NestedKey:
+        return self.in_keys[1]
+
+    @property
+    def out_key(self) -> NestedKey:
+        return self.out_keys[0]
+
+    def lookup(self, position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """Lambda ``[*B, n]`` for positions and goals ``[*B, n, 2]``, on their device and in their dtype."""
+        if position.shape != goal.shape or position.shape[-1:] != (2,):
+            raise ValueError(
+                f"positions and goals must both have shape [*B, n, 2], got {list(position.shape)} and "
+                f"{list(goal.shape)}"
+            )
+        table, nearest = self.lambda_table, self.nearest_free
+        if table.device != position.device:  # e.g. replay-buffer data on another device
+            table, nearest = table.to(position.device), nearest.to(position.device)
+        index = GridIndex(*self._grid_geometry, nearest)
+        return lookup_lambda(position, goal, table, index).to(position.dtype)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        lam = self.lookup(next_tensordict.get(self.position_key), next_tensordict.get(self.goal_key))
+        next_tensordict.set(self.out_key, lam.unsqueeze(-1))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        return self._call(tensordict_reset)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Write lambda at the root and, when present, under ``"next"`` (replay-buffer data)."""
+        self._call(tensordict)
+        if "next" in tensordict.keys():
+            self._call(tensordict.get("next"))
+        return tensordict
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        position = observation_spec[self.position_key]
+        observation_spec[self.out_key] = Bounded(
+            low=0.5, high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype, device=position.device,
+        )
+        return observation_spec
+
+
+class LambdaRewardShaping(Transform):
+    """Adds the domain-knowledge utility to the reward: ``r_i <- r_i + beta * lambda_i`` (paper eq. 4).
+
+    This is how the knowledge reaches losses that know nothing of lambda (MADDPG, MAPPO, QMIX...):
+    ``TransformedEnv(env, Compose(AStarLambda(scenario), LambdaRewardShaping(beta=1.0)))``. The
+    reward is changed in place (no new reward key, so ``env.reward_key`` stays unique).
+
+    Args:
+        beta: weight of the utility, ``>= 0`` (``beta = 0`` recovers the RL reward).
+        lambda_key: where :class:`AStarLambda` (placed before this transform) wrote lambda.
+        reward_key: the reward to shape, same shape as lambda (``[*B, n, 1]``).
+        reading: ``"next"`` (default) adds lambda(o_{t+1}), the utility of where the action led,
+            like an MPE reward computed after the physics step; ``"current"`` adds lambda(o_t), read
+            at the root (Algorithm 1's literal reading).
+
+    Called directly (``forward``, e.g. on replay-buffer data) it shapes ``("next", reward_key)``
+    with ``("next", lambda_key)`` or the root ``lambda_key``; data must not be shaped twice.
+    """
+
+    READINGS = ("next", "current")
+
+    def __init__(
+        self,
+        beta: float = 1.0,
+        lambda_key: NestedKey = ("agents", "lambda"),
+        reward_key: NestedKey = ("agents", "reward"),
+        reading: str = "next",
+    ):
+        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not (math.isfinite(beta) and beta >= 0):
+            raise ValueError(f"beta must be a finite number >= 0 (weight of lambda in the reward), got {beta!r}")
+        if reading not in self.READINGS:
+            raise ValueError(f"reading must be one of {list(self.READINGS)}, got {reading!r}")
+        lambda_key, reward_key = _as_key(lambda_key), _as_key(reward_key)
+        super().__init__(in_keys=[lambda_key], out_keys=[reward_key])
+        self.beta = float(beta)
+        self.reading = reading
+
+    @property
+    def lambda_key(self) -> NestedKey:
+        return self.in_keys[0]
+
+    @property
+    def reward_key(self) -> NestedKey:
+        return self.out_keys[0]
+
+    def _shape(self, lam_source: TensorDictBase, reward_dest: TensorDictBase) -> None:
+        lam = lam_source.get(self.lambda_key, None)
+        if lam is None:
+            raise KeyError(
+                f"LambdaRewardShaping: {self.lambda_key!r} not found; put AStarLambda before this transform "
+                f"(Compose(AStarLambda(scenario), LambdaRewardShaping(beta)))"
+            )
+        reward = reward_dest.get(self.reward_key)
+        if reward.shape != lam.shape:
+            raise ValueError(
+                f"reward {self.reward_key!r} has shape {list(reward.shape)} but lambda {self.lambda_key!r} has "
+                f"shape {list(lam.shape)}; they must match"
+            )
+        reward_dest.set(self.reward_key, reward + self.beta * lam)
+
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        if self.reading != "next":
+            raise RuntimeError("LambdaRewardShaping(reading='current') needs the root data; it runs in _step only")
+        self._shape(next_tensordict, next_tensordict)
+        return next_tensordict
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        self._shape(next_tensordict if self.reading == "next" else tensordict, next_tensordict)
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        """Shape ``("next", reward_key)`` of a batch of transitions in place."""
+        next_td = tensordict.get("next")
+        self._shape(next_td if self.reading == "next" else tensordict, next_td)
+        return tensordict
