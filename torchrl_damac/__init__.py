@@ -1,5 +1,18 @@
-"""torchrl_damac: DAMAC (Domain-Aware Multiagent Actor-Critic) as a TorchRL plugin."""
-from .envs import NavigationEnv, Scenario, get_scenario, make_env
+"""torchrl_damac: DAMAC (Domain-Aware Multiagent Actor-Critic) as a TorchRL plugin.
 
-__all__ = ["NavigationEnv", "Scenario", "get_scenario", "make_env"]
+* :func:`make_env` / :class:`NavigationEnv`: the paper's scenarios as batched TorchRL multi-agent envs.
+* :func:`make_parallel_env`: the same physics as a PettingZoo ``ParallelEnv``.
+* :class:`AStarLambda` / :class:`LambdaRewardShaping`: the A* utility lambda as TorchRL transforms.
+* :class:`DAMACLoss`, :func:`make_actor`, :func:`make_critic`: the loss and its networks.
+"""
+from .domain import AStarLambda, LambdaRewardShaping
+from .envs import NavigationEnv, Scenario, get_scenario, make_env
+from .envs.pettingzoo import make_parallel_env
+from .modules import make_actor, make_critic
+from .objectives import DAMACLoss
+
+__all__ = [
+    "AStarLambda", "DAMACLoss", "LambdaRewardShaping", "NavigationEnv", "Scenario", "get_scenario",
+    "make_actor", "make_critic", "make_env", "make_parallel_env",
+]
 __version__ = "0.1.0"

@@ -1,0 +1,167 @@
+"""DAMAC update throughput: updates/s at batch 1024 against a matmul ceiling measured in the same run.
+
+Paper: "Domain-Aware Multiagent Reinforcement Learning in Navigation", section V-A (batch 1024,
+2 x 128 leaky-ReLU networks, Adam lr 1e-3, tau 1e-3). Anchor: the MAAC reference code runs about
+11 updates/s with 3 agents and 4.5 with 6 agents at batch 1024 on one thread of this machine.
+
+One update = ``DAMACLoss`` forward (target policy + target critic on o', critic on (o, u), current
+policy + critic on (o, u ~ pi)), backward of ``loss_actor + loss_qvalue``, one Adam step each for the
+actor and the critic, and one ``SoftUpdate`` of both targets.
+
+The FLOP count of one update uses ``torch.utils.flop_counter``'s per-op formulas (matmuls of the
+forward and backward passes, counted at dispatch). The ceiling is the best sustained rate of a
+``[1024, 128] x [128, 128]`` GEMM loop at the same thread count; ``floor ms = FLOPs / ceiling`` and
+``of ceiling = floor / measured``.
+
+Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2]``.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import torch
+from tensordict import TensorDict
+from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils.flop_counter import flop_registry
+from torchrl.objectives import SoftUpdate
+
+from torchrl_damac.modules import make_actor, make_critic
+from torchrl_damac.objectives import DAMACLoss
+
+# (scenario, n_agents, obs_dim) of the paper's two maps, as make_env builds them
+SIZES = (("bottleneck", 3, 18), ("crossing_corridor", 6, 24))
+MAAC_REFERENCE = {3: 11.0, 6: 4.5}  # updates/s of the MAAC reference code, one thread, batch 1024
+N_ACTIONS = 5
+
+
+def make_batch(batch_size: int, n_agents: int, obs_dim: int, seed: int = 0) -> TensorDict:
+    """A flat batch of transitions with the env's keys and shapes (random contents)."""
+    g = torch.Generator().manual_seed(seed)
+    B, n = batch_size, n_agents
+
+    def agents(**extra):
+        return TensorDict({"observation": torch.randn(B, n, obs_dim, generator=g),
+                           "lambda": torch.rand(B, n, 1, generator=g), **extra}, [B, n])
+
+    return TensorDict({
+        "agents": agents(action=torch.randint(N_ACTIONS, (B, n), generator=g)),
+        "next": TensorDict({
+            "agents": agents(reward=torch.randn(B, n, 1, generator=g)),
+            "done": torch.zeros(B, 1, dtype=torch.bool),
+            "terminated": torch.zeros(B, 1, dtype=torch.bool),
+        }, [B]),
+    }, [B])
+
+
+def build(n_agents: int, obs_dim: int):
+    loss = DAMACLoss(make_actor(n_agents, obs_dim), make_critic(n_agents, obs_dim), beta=1.0)
+    loss.make_value_estimator(gamma=0.99)
+    updater = SoftUpdate(loss, tau=1e-3)
+    # fused Adam: one kernel per step instead of a few per parameter (about half the optimiser time here)
+    actor_optim = torch.optim.Adam(loss.actor_network_params.values(True, True), lr=1e-3, fused=True)
+    critic_optim = torch.optim.Adam(loss.qvalue_network_params.values(True, True), lr=1e-3, fused=True)
+
+    def update(batch: TensorDict) -> None:
+        out = loss(batch)
+        (out["loss_actor"] + out["loss_qvalue"]).backward()
+        actor_optim.step()
+        critic_optim.step()
+        actor_optim.zero_grad(set_to_none=True)
+        critic_optim.zero_grad(set_to_none=True)
+        updater.step()
+
+    return update
+
+
+def rate(fn, seconds: float, warmup: int = 3) -> float:
+    """Calls per second of ``fn`` (best of 3 windows of ``seconds / 3``)."""
+    for _ in range(warmup):
+        fn()
+    best = 0.0
+    for _ in range(3):
+        count, start = 0, time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < seconds / 3:
+            fn()
+            count += 1
+        best = max(best, count / elapsed)
+    return best
+
+
+def matmul_ceiling(seconds: float) -> float:
+    """FLOP/s of a ``[1024, 128] x [128, 128]`` GEMM loop (2*M*N*K FLOPs per product)."""
+    a, b = torch.randn(1024, 128), torch.randn(128, 128)
+    out = torch.empty(1024, 128)
+    reps = 50
+
+    def gemms():
+        for _ in range(reps):
+            torch.mm(a, b, out=out)
+
+    return rate(gemms, seconds) * reps * 2 * 1024 * 128 * 128
+
+
+class FlopCount(TorchDispatchMode):
+    """FLOPs of the matmul-like ops dispatched inside the context, by ``torch.utils.flop_counter``'s formulas.
+
+    (``FlopCounterMode`` itself cannot be used here: its module tracker evaluates ``TensorDictParams``
+    as booleans.) Ops run under ``torch.vmap`` are counted after batching, as the ``bmm`` they become.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self.total = 0
+
+    def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+        kwargs = kwargs or {}
+        out = func(*args, **kwargs)
+        formula = flop_registry.get(func._overloadpacket)
+        if formula is not None:
+            self.total += formula(*args, **kwargs, out_val=out)
+        return out
+
+
+def update_flops(update, batch) -> int:
+    counter = FlopCount()
+    with counter:
+        update(batch)
+    return counter.total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--batch-size", type=int, default=1024)
+    args = parser.parse_args()
+
+    torch.manual_seed(0)
+    cpu = platform.processor() or platform.machine()
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"torch {torch.__version__}, {cpu}, {os.cpu_count()} cores, batch {args.batch_size}, "
+          f"load average before: {load}\n")
+    rows = []
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        ceiling = matmul_ceiling(args.seconds)
+        for scenario, n, obs_dim in SIZES:
+            update = build(n, obs_dim)
+            batch = make_batch(args.batch_size, n, obs_dim)
+            flops = update_flops(update, batch)
+            ups = rate(lambda: update(batch), args.seconds)
+            floor_ms = 1e3 * flops / ceiling
+            rows.append((scenario, n, threads, ups, 1e3 / ups, flops / 1e6, ceiling / 1e9, floor_ms,
+                         floor_ms * ups / 1e3, ups / MAAC_REFERENCE[n]))
+    print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+    print("| scenario | agents | threads | updates/s | ms/update | MFLOP/update | GEMM ceiling GFLOP/s "
+          "| floor ms | of ceiling | vs MAAC ref (1 thread) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.1f} | {r[4]:.2f} | {r[5]:.0f} | {r[6]:.1f} | {r[7]:.2f} "
+              f"| {r[8]:.0%} | {r[9]:.1f}x |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""A :class:`~torchrl.modules.MultiAgentMLP` whose per-agent forward is one batched GEMM per layer.
+
+With ``share_params=False`` TorchRL's ``MultiAgentMLP`` runs ``torch.vmap`` over a functional call of
+one agent's MLP. Under vmap every ``Linear`` becomes a batched matmul followed by a separate bias
+add, and the activations run on strided views. :class:`BatchedMultiAgentMLP` keeps the very same
+parameters (``params``, a ``TensorDictParams`` with batch ``[n_agents]``, initialised by TorchRL) and
+computes the same function in the *agent-major, feature-major* layout ``h[i, :, b]``:
+
+    h_{l+1}[i] = act(W_l[i] @ h_l[i] + b_l[i])        (one ``torch.bmm`` per layer)
+
+which is what the DAMAC update spends its time in (see ``benchmarks/update_throughput.py``).
+Shared or centralised networks, and MLPs with layers other than ``Linear`` and elementwise
+activations, use the parent's forward unchanged.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torchrl.modules import MultiAgentMLP
+
+__all__ = ["BatchedMultiAgentMLP", "agent_major_mlp"]
+
+# activations that act elementwise, so they can run in any layout
+_ELEMENTWISE = (nn.LeakyReLU, nn.ReLU, nn.Tanh, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity)
+
+
+def _activate(layer: nn.Module, h: torch.Tensor) -> torch.Tensor:
+    """Apply an elementwise activation, in place where autograd allows it (it saves the result)."""
+    if isinstance(layer, nn.LeakyReLU) and layer.negative_slope > 0:
+        return F.leaky_relu_(h, layer.negative_slope)
+    if isinstance(layer, nn.ReLU):
+        return F.relu_(h)
+    return layer(h)
+
+
+def agent_major_mlp(layers, h: torch.Tensor, start: int = 0) -> torch.Tensor:
+    """Run per-agent layers on ``h`` ``[n, in, B]``; returns ``[n, out, B]``.
+
+    Each ``Linear`` is ``W_l[i] @ h[i] + b_l[i]`` (one ``bmm``, bias added in place); leaky ReLU and
+    ReLU run in place on that fresh output (their backward needs only the result), which halves the
+    memory traffic of the elementwise work at these sizes.
+
+    Args:
+        layers: ``[(W [n, out, in], b [n, out]) | activation module, ...]`` as returned by
+            :meth:`BatchedMultiAgentMLP.agent_layers`.
+        h: agent-major, feature-major input ``[n, in, B]`` (row i is agent i's batch of inputs).
+        start: index of the first entry of ``layers`` to apply.
+    """
+    for layer in layers[start:]:
+        if isinstance(layer, tuple):
+            weight, bias = layer
+            h = torch.bmm(weight, h).add_(bias.unsqueeze(-1))  # W_l[i] @ h[i] + b_l[i], [n, out, B]
+        else:
+            h = _activate(layer, h)
+    return h
+
+
+class BatchedMultiAgentMLP(MultiAgentMLP):
+    """``MultiAgentMLP`` (same arguments, parameters and outputs) with a vmap-free per-agent forward.
+
+    Input ``[*B, n, in]``, output ``[*B, n, out]``, as the parent.
+    """
+
+    def _fast_path(self) -> bool:
+        if self.share_params or self.centralized or not self.initialized:
+            return False
+        return all(isinstance(m, (nn.Linear, *_ELEMENTWISE)) for m in self._empty_net)
+
+    def agent_layers(self) -> list:
+        """The network as ``[(W [n, out, in], b [n, out]) | activation, ...]`` with the *current* params.
+
+        Read at call time, so parameters swapped in with ``TensorDict.to_module`` (a loss's
+        functional and target parameters) are the ones used.
+        """
+        layers = []
+        for index, module in enumerate(self._empty_net):
+            if isinstance(module, nn.Linear):
+                p = self.params.get(str(index))
+                layers.append((p.get("weight"), p.get("bias")))
+            else:
+                layers.append(module)
+        return layers
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        if not self._fast_path():
+            return super().forward(*inputs)
+        x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
+        if x.ndim < 2 or x.shape[-2] != self.n_agents:
+            raise ValueError(
+                f"Multi-agent network expected input with shape[-2]={self.n_agents}, got {list(x.shape)}"
+            )
+        *batch, n, n_in = x.shape
+        h = x.reshape(-1, n, n_in).permute(1, 2, 0)  # [n, in, B]
+        out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
+        return out.permute(2, 0, 1).contiguous().view(*batch, n, out.shape[1])
