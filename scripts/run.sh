@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 . "${VENV:-.venv}/bin/activate"
-python -m torchrl_damac.envs.figures --out docs/img "$@"
+python -m torchrl_damac.train "$@"

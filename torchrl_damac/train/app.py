@@ -15,7 +15,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["main", "run", "to_run_config"]
+__all__ = ["main", "resumed_config", "run", "to_run_config"]
 
 
 def to_run_config(dict_config):
@@ -70,11 +70,34 @@ def run(cfg, run_dir) -> dict:
     return result
 
 
+def resumed_config(resume: str, overrides=()):
+    """The config of the run at ``resume`` (its ``config.yaml``) with explicit ``key=value`` overrides on top.
+
+    A resumed run keeps its own settings: only what the command line names changes (for example
+    ``train.episodes=800`` to extend it).
+    """
+    from omegaconf import OmegaConf
+
+    path = Path(resume)
+    run_dir = path if path.is_dir() else path.parent
+    saved = run_dir / "config.yaml"
+    if not saved.exists():
+        raise ValueError(f"resume={resume!r}: {saved} does not exist; point resume at a run directory of damac-train")
+    cfg = OmegaConf.load(saved)
+    extra = [o.lstrip("+") for o in overrides if not o.startswith(("resume=", "hydra.", "hydra/", "experiment="))]
+    cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
+    cfg.resume = str(resume)
+    return to_run_config(cfg)
+
+
 def _hydra_entry(dict_config) -> None:
     from hydra.core.hydra_config import HydraConfig
 
     try:
-        cfg = to_run_config(dict_config)
+        if dict_config.get("resume"):
+            cfg = resumed_config(dict_config.resume, HydraConfig.get().overrides.task)
+        else:
+            cfg = to_run_config(dict_config)
     except ValueError as err:
         print(f"damac-train: {err}", file=sys.stderr)
         sys.exit(2)

@@ -51,8 +51,8 @@ def build_optimisers(cfg: RunConfig, loss: DAMACLoss):
     actor_params = list(loss.actor_network_params.values(True, True))
     critic_params = list(loss.qvalue_network_params.values(True, True))
     optimisers = {
-        "actor": torch.optim.Adam(actor_params, lr=cfg.algo.lr_actor),
-        "critic": torch.optim.Adam(critic_params, lr=cfg.algo.lr_critic),
+        "actor": torch.optim.Adam(actor_params, lr=cfg.algo.lr_actor, fused=True),
+        "critic": torch.optim.Adam(critic_params, lr=cfg.algo.lr_critic, fused=True),
     }
     return optimisers, SoftUpdate(loss, tau=cfg.algo.tau)
 

@@ -1,0 +1,148 @@
+"""The training app end to end: composition, validation, artifacts, exact resume, kill -9, wandb offline."""
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+from hydra.errors import ConfigCompositionException
+
+from torchrl_damac.train import RunConfig, Trainer
+from torchrl_damac.train.app import resumed_config, run, to_run_config
+from torchrl_damac.train.config import register_configs
+
+TINY = [
+    "train.episodes=16", "train.eval_every=8", "train.checkpoint_every=8", "train.batch_size=64",
+    "train.buffer_size=5000", "train.eval_episodes=2", "train.progress=false", "env.num_envs=4",
+    "env.max_steps=20", "train.steps_per_batch=10", "train.steps_per_update=20",
+]
+
+
+def compose_cfg(overrides):
+    register_configs()
+    with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def read_rows(path: Path, drop=("wall_time",)):
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    return [{k: v for k, v in r.items() if k not in drop} for r in rows]
+
+
+def test_user_overrides_compose_into_a_typed_config():
+    cfg = to_run_config(compose_cfg(["env=crossing_corridor", "algo=damac", "algo.beta=0", "seed=3",
+                                     "train.episodes=200", "logger=csv"]))
+    assert isinstance(cfg, RunConfig)
+    assert (cfg.env.name, cfg.algo.beta, cfg.seed, cfg.train.episodes, cfg.logger.backend) == (
+        "crossing_corridor", 0.0, 3, 200, "csv")
+
+
+def test_paper_preset_matches_section_v_a():
+    cfg = to_run_config(compose_cfg(["experiment=paper"]))
+    t, a = cfg.train, cfg.algo
+    assert (cfg.env.num_envs, t.buffer_size, t.batch_size, t.steps_per_update, t.updates_per_cycle) == (
+        8, 1_000_000, 1024, 100, 4)
+    assert (a.lr_actor, a.lr_critic, a.tau, a.gamma, a.beta, t.episodes) == (1e-3, 1e-3, 1e-3, 0.99, 1.0, 10_000)
+
+
+def test_unknown_config_key_is_rejected():
+    with pytest.raises(ConfigCompositionException, match="no_such_key"):
+        compose_cfg(["train.no_such_key=1"])
+
+
+def test_unknown_scenario_or_algorithm_lists_the_known_ones():
+    with pytest.raises(ConfigCompositionException, match="bottleneck"):
+        compose_cfg(["env=maze"])
+    with pytest.raises(ConfigCompositionException, match="damac"):
+        compose_cfg(["algo=ppo"])
+
+
+@pytest.mark.parametrize("override, message", [
+    ("algo.beta=-1", "algo.beta=-1.0"),
+    ("train.batch_size=2048", "train.batch_size=2048"),
+    ("train.episodes=0", "train.episodes=0"),
+    ("device=cuda:7", "device='cuda:7'"),
+    ("env.name=maze", "known scenarios are"),
+])
+def test_bad_values_fail_before_training(override, message):
+    overrides = ["train.buffer_size=1024"] if "batch_size" in override else []
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        to_run_config(compose_cfg(overrides + [override]))
+
+
+def test_app_end_to_end_writes_every_artifact(tmp_path):
+    cfg = to_run_config(compose_cfg(TINY))
+    result = run(cfg, tmp_path)
+    for name in ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "checkpoint.pt", "config.yaml"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert list((tmp_path / "torchrl_logs").rglob("*.csv")), "TorchRL CSVLogger wrote nothing"
+    train = read_rows(tmp_path / "train.csv")
+    assert len(train) == 16 and train[-1]["episode"] == "16"
+    assert int(train[-1]["updates"]) > 0
+    evals = read_rows(tmp_path / "eval.csv")
+    assert [r["episode"] for r in evals] == ["0", "8", "16"]
+    assert set(result) >= {"return", "success", "collisions"}
+
+
+def test_resume_equals_unbroken_run(tmp_path):
+    base = to_run_config(compose_cfg(TINY))
+    run(base, tmp_path / "unbroken")
+    half = to_run_config(compose_cfg(TINY + ["train.episodes=8"]))
+    run(half, tmp_path / "broken")
+    assert len(read_rows(tmp_path / "broken" / "train.csv")) == 8
+    resumed = resumed_config(str(tmp_path / "broken"), ["train.episodes=16"])
+    run(resumed, tmp_path / "unused")
+    for table in ("train.csv", "eval.csv"):
+        assert read_rows(tmp_path / "broken" / table) == read_rows(tmp_path / "unbroken" / table), table
+
+
+def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
+    """Kill the app with SIGKILL after its first checkpoint; the resumed run ends as the unbroken one."""
+    overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
+    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=none"]
+    unbroken = tmp_path / "unbroken"
+    run(to_run_config(compose_cfg(overrides)), unbroken)
+
+    victim = tmp_path / "victim"
+    cmd = [sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={victim}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            rows = read_rows(victim / "train.csv") if (victim / "train.csv").exists() else []
+            if (victim / "checkpoint.pt").exists() and len(rows) >= 8:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run finished before it could be killed; give it more episodes"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    done_before_kill = len(read_rows(victim / "train.csv"))
+    assert done_before_kill < 24
+    subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"resume={victim}",
+                    f"hydra.run.dir={tmp_path / 'resume_hydra'}"], check=True, stdout=subprocess.DEVNULL)
+    assert read_rows(victim / "train.csv") == read_rows(unbroken / "train.csv")
+    assert read_rows(victim / "eval.csv") == read_rows(unbroken / "eval.csv")
+
+
+def test_wandb_logger_works_offline(tmp_path, monkeypatch):
+    monkeypatch.setenv("WANDB_DIR", str(tmp_path))
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    cfg = to_run_config(compose_cfg(TINY + ["logger=wandb", "train.episodes=8"]))
+    run(cfg, tmp_path / "run")
+    offline_runs = list((tmp_path / "run").rglob("offline-run-*"))
+    assert offline_runs, "no offline wandb run directory was written"
+
+
+def test_trainer_needs_no_hydra(tmp_path):
+    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=4", "train.eval_every=0", "train.checkpoint_every=0"]))
+    trainer = Trainer(cfg, tmp_path)
+    trainer.train()
+    assert len(read_rows(tmp_path / "train.csv")) == 4
