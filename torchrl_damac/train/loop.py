@@ -89,6 +89,10 @@ class Trainer:
         self.logger = logger
         t = cfg.train
         torch.set_num_threads(t.threads)
+        # near-deterministic policies give probabilities far below 1e-38 (exp of very negative log pi);
+        # denormal arithmetic on them slowed updates measurably here, and flushing them to 0 changes
+        # nothing that matters
+        torch.set_flush_denormal(True)
         torch.manual_seed(cfg.seed)
         self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
         self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
