@@ -37,8 +37,12 @@ def plot_reward_curve(train: dict, evaluation: dict, path: Path, title: str = ""
     if len(evaluation.get("episode", [])):
         ax.plot(evaluation["episode"], evaluation["return"], "o-", color="tab:red", ms=3, lw=1.2,
                 label="greedy evaluation")
+    return _finish_curve(fig, ax, path, "episode return (sum over agents and steps)", title)
+
+
+def _finish_curve(fig, ax, path: Path, ylabel: str, title: str) -> Path:
     ax.set_xlabel("episodes (across parallel rollouts)")
-    ax.set_ylabel("episode return (sum over agents and steps)")
+    ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
@@ -91,12 +95,4 @@ def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: in
         mean, std = values.mean(0), values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
         ax.plot(episodes[:length], mean, lw=1.5, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(episodes[:length], mean - std, mean + std, alpha=0.2)
-    ax.set_xlabel("episodes (across parallel rollouts)")
-    ax.set_ylabel("greedy evaluation return")
-    ax.set_title(title, fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _finish_curve(fig, ax, path, "greedy evaluation return", title)
