@@ -31,6 +31,24 @@ def read_eval(run: Path):
     return episodes, returns, success, wall
 
 
+def read_train(run: Path):
+    """Training episodes and returns (stochastic policy, 8 parallel rollouts) from ``train.csv``."""
+    with (run / "train.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    return np.array([float(r["episode"]) for r in rows]), np.array([float(r["return"]) for r in rows])
+
+
+def write_run_figures(run: Path) -> None:
+    """The reward curve and heatmaps of a run directory, as the Trainer draws them at a run's end."""
+    from omegaconf import OmegaConf
+
+    from torchrl_damac.train import Trainer
+    from torchrl_damac.train.app import to_run_config
+
+    Trainer(to_run_config(OmegaConf.load(run / "config.yaml")), run).write_figures()
+    print(f"figures of the stopped run {run.name} written")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path)
@@ -44,6 +62,9 @@ def main(argv=None):
             groups[(m["scenario"], float(m["beta"]))].append((int(m["seed"]), read_eval(run)))
     if not groups:
         raise SystemExit(f"no runs with eval.csv under {args.folder}")
+    for run in sorted(p for p in args.folder.iterdir() if (p / "eval.csv").exists()):
+        if not (run / "heatmaps.png").exists():  # a run stopped before its end: draw its figures now
+            write_run_figures(run)
     # compare every run over the episodes all runs reached
     common = min(len(ep) for runs in groups.values() for _, (ep, *_rest) in runs)
     best_over_all = max(highest_reward(r[:common], args.window) for runs in groups.values() for _, (_, r, _, _) in runs)
@@ -76,9 +97,39 @@ def main(argv=None):
     print(table)
     (args.folder / "summary.md").write_text(table + "\n")
     path = plot_curves_over_seeds(curves, args.folder / "curves.png",
-                                  title="DAMAC with and without lambda, greedy evaluation (mean ± std over seeds)",
+                                  title="greedy evaluation, moving average over 5; mean ± std over seeds",
                                   window=args.window)
     print(f"curves written to {path}")
+    # training returns: every episode, far less noisy than 8 greedy episodes per evaluation
+    train_curves, n_train = {}, None
+    for (scenario, beta), runs in sorted(groups.items()):
+        data = [read_train(args.folder / f"{scenario}_beta{beta}_seed{seed}") for seed, _ in runs]
+        train_curves[f"{scenario} beta={beta:g}"] = data
+        n = min(len(ep) for ep, _ in data)
+        n_train = n if n_train is None else min(n_train, n)
+    train_curves = {k: [(ep[:n_train], r[:n_train]) for ep, r in v] for k, v in train_curves.items()}
+    path = plot_curves_over_seeds(train_curves, args.folder / "train_curves.png",
+                                  title="training return, moving average over 200 episodes; mean ± std over seeds",
+                                  window=200, ylabel="training episode return")
+    print(f"training curves written to {path}")
+    lines = ["", "| scenario | beta | mean training return, episodes " + " | ".join(
+        f"{a + 1}-{b}" for a, b in _bins(n_train)) + " |", "|---|---|" + "---|" * len(_bins(n_train))]
+    for label, data in train_curves.items():
+        scenario, beta = label.split(" beta=")
+        cells = []
+        for a, b in _bins(n_train):
+            m, s = mean_std([r[a:b].mean() for _, r in data])
+            cells.append(f"{m:.1f} ± {s:.1f}")
+        lines.append(f"| {scenario} | {beta} | " + " | ".join(cells) + " |")
+    extra = "\n".join(lines)
+    print(extra)
+    with (args.folder / "summary.md").open("a") as f:
+        f.write(extra + "\n")
+
+
+def _bins(n: int, count: int = 5):
+    edges = np.linspace(0, n, count + 1).astype(int)
+    return list(zip(edges[:-1], edges[1:]))
 
 
 if __name__ == "__main__":
