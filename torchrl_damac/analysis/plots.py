@@ -82,7 +82,8 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
     return path
 
 
-def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: int = 5) -> Path:
+def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: int = 5,
+                           ylabel: str = "greedy evaluation return") -> Path:
     """Mean and standard deviation over seeds of evaluation returns, one line per label.
 
     ``curves[label]`` is a list (one per seed) of ``(episodes, returns)`` pairs sharing the episodes.
@@ -95,4 +96,4 @@ def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: in
         mean, std = values.mean(0), values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
         ax.plot(episodes[:length], mean, lw=1.5, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(episodes[:length], mean - std, mean + std, alpha=0.2)
-    return _finish_curve(fig, ax, path, "greedy evaluation return", title)
+    return _finish_curve(fig, ax, path, ylabel, title)
