@@ -80,7 +80,7 @@ def test_rollout_root_at_t_plus_1_is_next_at_t():
     env = make_env("bottleneck", num_envs=4, seed=3, max_steps=7, domain_knowledge=True)
     data = env.rollout(20, break_when_any_done=False)  # [B, T]
     transform = env.transform
-    root, nxt = data[LAM], data["next", *LAM]
+    root, nxt = data[LAM], data[("next", *LAM)]
     assert ((root > 0) & (root <= 1)).all() and ((nxt > 0) & (nxt <= 1)).all()
     done = data["next", "done"][:, :-1, 0]  # [B, T - 1]
     assert done.any() and (~done).any()
@@ -102,7 +102,7 @@ def test_collector_data():
     collector.shutdown()
     assert data[LAM].shape == (2, 20, 6, 1)
     not_done = ~data["next", "done"][:, :-1, 0]
-    torch.testing.assert_close(data[LAM][:, 1:][not_done], data["next", *LAM][:, :-1][not_done], rtol=0, atol=0)
+    torch.testing.assert_close(data[LAM][:, 1:][not_done], data[("next", *LAM)][:, :-1][not_done], rtol=0, atol=0)
 
 
 def test_forward_on_replay_buffer_data():
@@ -114,7 +114,7 @@ def test_forward_on_replay_buffer_data():
     sample = rb.sample()
     index = sample["index"]
     torch.testing.assert_close(sample[LAM], data[LAM][index], rtol=0, atol=0)
-    torch.testing.assert_close(sample["next", *LAM], data["next", *LAM][index], rtol=0, atol=0)
+    torch.testing.assert_close(sample[("next", *LAM)], data[("next", *LAM)][index], rtol=0, atol=0)
 
 
 def rewards(transform, actions, beta_seed=11):
@@ -130,7 +130,7 @@ def test_shaping_adds_exactly_beta_lambda(reading, where):
     shaped = rewards(Compose(AStarLambda("bottleneck"), LambdaRewardShaping(beta, reading=reading)), actions)
     torch.testing.assert_close(shaped["agents", "position"], plain["agents", "position"], rtol=0, atol=0)
     lam = plain[(*where, *LAM)]
-    diff = shaped["next", *REWARD] - plain["next", *REWARD]
+    diff = shaped[("next", *REWARD)] - plain[("next", *REWARD)]
     torch.testing.assert_close(diff, beta * lam, rtol=0, atol=1e-6)
     assert (diff > 0).all()
 
@@ -138,9 +138,9 @@ def test_shaping_adds_exactly_beta_lambda(reading, where):
 def test_shaping_on_replay_data():
     env = make_env("bottleneck", num_envs=2, seed=0, domain_knowledge=True)
     data = env.rollout(5).reshape(-1)
-    before = data["next", *REWARD].clone()
+    before = data[("next", *REWARD)].clone()
     LambdaRewardShaping(2.0)(data)
-    torch.testing.assert_close(data["next", *REWARD], before + 2.0 * data["next", *LAM], rtol=0, atol=1e-6)
+    torch.testing.assert_close(data[("next", *REWARD)], before + 2.0 * data[("next", *LAM)], rtol=0, atol=1e-6)
 
 
 def test_shaping_keeps_a_single_reward_key():

@@ -11,7 +11,6 @@ Keys (group ``"agents"``, batch ``[num_envs]``), as in the public contract:
 """
 from __future__ import annotations
 
-import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded

@@ -141,7 +141,6 @@ class CounterfactualCritic(nn.Module):
         n_actions, joint = self.n_actions, n * obs_dim
         layers = self.mlp.agent_layers()
         weight, bias = layers[0]  # W1 [n, H, n*o + n*A], b1 [n, H]
-        hidden = weight.shape[1]
         joint_obs = observation.reshape(-1, joint)  # o = (o_1..o_n) flattened, [B, n*o]
         # W1_obs[i] o for all agents in one GEMM ([n*H, n*o] @ [n*o, B] inside matmul) -> [n, H, B]; matmul's
         # result is not an autograd view, so the in-place ops below need no CopySlices in the backward
