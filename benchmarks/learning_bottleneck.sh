@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# DAMAC beta=1 against beta=0 on Bottleneck at the paper's hyperparameters (experiment=paper), 2 seeds,
-# the four runs in parallel (one torch thread each). Results: benchmarks/results/learning/<run>/.
-# Then: python benchmarks/learning_report.py benchmarks/results/learning
+# DAMAC beta=1 against beta=0 on Bottleneck at the paper's hyperparameters (experiment=paper), for each
+# seed in SEEDS (default "0 1"), all runs in parallel (one torch thread each).
+# Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
+# Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
 cd "$(dirname "$0")/.."
 EPISODES="${EPISODES:-6000}"
-OUT=benchmarks/results/learning
+SEEDS="${SEEDS:-0 1}"
+OUT="${OUT:-benchmarks/results/learning}"
 mkdir -p "$OUT"
-for seed in 0 1; do
+for seed in $SEEDS; do
   for beta in 1.0 0.0; do
     run="bottleneck_beta${beta}_seed${seed}"
     python -m torchrl_damac.train env=bottleneck experiment=paper algo.beta=$beta seed=$seed \

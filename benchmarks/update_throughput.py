@@ -13,13 +13,22 @@ forward and backward passes, counted at dispatch). The ceiling is the best susta
 ``[1024, 128] x [128, 128]`` GEMM loop at the same thread count; ``floor ms = FLOPs / ceiling`` and
 ``of ceiling = floor / measured``.
 
-Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2]``.
+Each (threads, runtime) configuration runs in a fresh process. ``runtime=tuned`` applies
+:func:`torchrl_damac.runtime.tune_cpu_runtime` (flush denormals, keep freed memory) as the Trainer does;
+``runtime=default`` is torch's defaults, the peer in the same run. ``page faults/s`` are the process's
+minor page faults while timing.
+
+Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2] [--runtime tuned default]``.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import resource
+import subprocess
+import sys
 import time
 
 import torch
@@ -30,9 +39,11 @@ from torchrl.objectives import SoftUpdate
 
 from torchrl_damac.modules import make_actor, make_critic
 from torchrl_damac.objectives import DAMACLoss
+from torchrl_damac.runtime import tune_cpu_runtime
 
 # (scenario, n_agents, obs_dim) of the paper's two maps, as make_env builds them
 SIZES = (("bottleneck", 3, 18), ("crossing_corridor", 6, 24))
+RUNTIMES = ("tuned", "default")
 MAAC_REFERENCE = {3: 11.0, 6: 4.5}  # updates/s of the MAAC reference code, one thread, batch 1024
 N_ACTIONS = 5
 
@@ -130,37 +141,63 @@ def update_flops(update, batch) -> int:
     return counter.total
 
 
+def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list[dict]:
+    """One row per scenario, measured in this process with ``runtime`` settings."""
+    torch.set_num_threads(threads)
+    if runtime == "tuned":
+        tune_cpu_runtime()
+    torch.manual_seed(0)
+    ceiling = matmul_ceiling(seconds)
+    rows = []
+    for scenario, n, obs_dim in SIZES:
+        update = build(n, obs_dim)
+        batch = make_batch(batch_size, n, obs_dim)
+        flops = update_flops(update, batch)
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        start = time.perf_counter()
+        ups = rate(lambda: update(batch), seconds)
+        faults_per_s = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / (time.perf_counter() - start)
+        rows.append(dict(scenario=scenario, agents=n, threads=threads, runtime=runtime, ups=ups, flops=flops,
+                         ceiling=ceiling, faults_per_s=faults_per_s))
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--batch-size", type=int, default=1024)
+    parser.add_argument("--runtime", nargs="+", choices=RUNTIMES, default=list(RUNTIMES),
+                        help="tuned: torchrl_damac.runtime.tune_cpu_runtime() as the Trainer applies it; "
+                             "default: torch's defaults (the peer)")
+    parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child:  # one configuration in a fresh process: print its rows as JSON
+        print(json.dumps(measure(args.threads[0], args.runtime[0], args.seconds, args.batch_size)))
+        return
 
-    torch.manual_seed(0)
     cpu = platform.processor() or platform.machine()
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"torch {torch.__version__}, {cpu}, {os.cpu_count()} cores, batch {args.batch_size}, "
           f"load average before: {load}\n")
     rows = []
     for threads in args.threads:
-        torch.set_num_threads(threads)
-        ceiling = matmul_ceiling(args.seconds)
-        for scenario, n, obs_dim in SIZES:
-            update = build(n, obs_dim)
-            batch = make_batch(args.batch_size, n, obs_dim)
-            flops = update_flops(update, batch)
-            ups = rate(lambda: update(batch), args.seconds)
-            floor_ms = 1e3 * flops / ceiling
-            rows.append((scenario, n, threads, ups, 1e3 / ups, flops / 1e6, ceiling / 1e9, floor_ms,
-                         floor_ms * ups / 1e3, ups / MAAC_REFERENCE[n]))
+        for runtime in args.runtime:
+            # a fresh process per configuration: malloc settings cannot be undone within one
+            cmd = [sys.executable, __file__, "--child", "--threads", str(threads), "--runtime", runtime,
+                   "--seconds", str(args.seconds), "--batch-size", str(args.batch_size)]
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+            rows += json.loads(out.strip().splitlines()[-1])
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
-    print("| scenario | agents | threads | updates/s | ms/update | MFLOP/update | GEMM ceiling GFLOP/s "
-          "| floor ms | of ceiling | vs MAAC ref (1 thread) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| scenario | agents | threads | runtime | updates/s | ms/update | page faults/s | MFLOP/update "
+          "| GEMM ceiling GFLOP/s | floor ms | of ceiling | vs MAAC ref (1 thread) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.1f} | {r[4]:.2f} | {r[5]:.0f} | {r[6]:.1f} | {r[7]:.2f} "
-              f"| {r[8]:.0%} | {r[9]:.1f}x |")
+        floor_ms = 1e3 * r["flops"] / r["ceiling"]
+        print(f"| {r['scenario']} | {r['agents']} | {r['threads']} | {r['runtime']} | {r['ups']:.1f} "
+              f"| {1e3 / r['ups']:.2f} | {r['faults_per_s']:.0f} | {r['flops'] / 1e6:.0f} "
+              f"| {r['ceiling'] / 1e9:.1f} | {floor_ms:.2f} | {floor_ms * r['ups'] / 1e3:.0%} "
+              f"| {r['ups'] / MAAC_REFERENCE[r['agents']]:.1f}x |")
 
 
 if __name__ == "__main__":

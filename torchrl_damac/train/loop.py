@@ -27,6 +27,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..analysis.episodes import step_quantities
 from ..analysis.plots import plot_heatmaps, plot_reward_curve
+from ..runtime import tune_cpu_runtime
 from .builders import build_buffer, build_env, build_loss, build_optimisers
 from .config import RunConfig
 
@@ -89,10 +90,7 @@ class Trainer:
         self.logger = logger
         t = cfg.train
         torch.set_num_threads(t.threads)
-        # near-deterministic policies give probabilities far below 1e-38 (exp of very negative log pi);
-        # denormal arithmetic on them slowed updates measurably here, and flushing them to 0 changes
-        # nothing that matters
-        torch.set_flush_denormal(True)
+        tune_cpu_runtime()  # flush denormals, keep freed memory (see torchrl_damac/runtime.py)
         torch.manual_seed(cfg.seed)
         self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
         self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
