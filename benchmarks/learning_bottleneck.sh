@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # DAMAC beta=1 against beta=0 on Bottleneck at the paper's hyperparameters (experiment=paper), for each
-# seed in SEEDS (default "0 1"), all runs in parallel (one torch thread each).
+# seed in SEEDS (default "0 1") and beta in BETAS (default "1.0 0.0"), all runs in parallel (one torch
+# thread each).
 # Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
 # Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
@@ -10,7 +11,7 @@ SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/learning}"
 mkdir -p "$OUT"
 for seed in $SEEDS; do
-  for beta in 1.0 0.0; do
+  for beta in ${BETAS:-1.0 0.0}; do
     run="bottleneck_beta${beta}_seed${seed}"
     python -m torchrl_damac.train env=bottleneck experiment=paper algo.beta=$beta seed=$seed \
       train.episodes=$EPISODES train.checkpoint_every=1000 train.checkpoint_buffer=false \
