@@ -1,9 +1,11 @@
 """Summarise runs of the training app: highest reward and episodes to 95% (paper Table I), curves over seeds.
 
-Usage: ``python benchmarks/learning_report.py benchmarks/results/learning`` (the folder holding run
-directories named ``<scenario>_beta<beta>_seed<seed>``, as ``benchmarks/learning_bottleneck.sh``
-writes them). Prints a markdown table, writes it to ``summary.md`` and the curves to ``curves.png``.
-Curves are compared over the episodes every run of a group has reached.
+Usage: ``python benchmarks/learning_report.py FOLDER [FOLDER ...] [--out DIR] [--until EPISODE]``: the
+folders hold run directories named ``<scenario>_beta<beta>_seed<seed>``, as
+``benchmarks/learning_bottleneck.sh`` writes them; runs of the same scenario and beta from several
+folders are pooled. Prints markdown tables, writes them to ``DIR/summary.md`` (DIR defaults to the first
+folder) and the curves to ``DIR/curves.png`` and ``DIR/train_curves.png``. Runs are compared over the
+episodes every run has reached (at most ``--until``).
 """
 from __future__ import annotations
 
@@ -19,22 +21,22 @@ from torchrl_damac.analysis.metrics import episodes_to_fraction, highest_reward,
 from torchrl_damac.analysis.plots import plot_curves_over_seeds
 
 
-def read_eval(run: Path):
+def read_eval(run: Path, until: float = float("inf")):
     with (run / "eval.csv").open() as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if float(r["episode"]) <= until]
     episodes = np.array([float(r["episode"]) for r in rows])
     returns = np.array([float(r["return"]) for r in rows])
     success = np.array([float(r["success"]) for r in rows])
     with (run / "train.csv").open() as f:
-        train = list(csv.DictReader(f))
+        train = [r for r in csv.DictReader(f) if float(r["episode"]) <= until]
     wall = float(train[-1]["wall_time"]) if train else 0.0
     return episodes, returns, success, wall
 
 
-def read_train(run: Path):
+def read_train(run: Path, until: float = float("inf")):
     """Training episodes and returns (stochastic policy, 8 parallel rollouts) from ``train.csv``."""
     with (run / "train.csv").open() as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if float(r["episode"]) <= until]
     return np.array([float(r["episode"]) for r in rows]), np.array([float(r["return"]) for r in rows])
 
 
@@ -51,18 +53,27 @@ def write_run_figures(run: Path) -> None:
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folder", type=Path)
+    parser.add_argument("folders", type=Path, nargs="+")
+    parser.add_argument("--out", type=Path, default=None, help="where summary.md and the curves go")
+    parser.add_argument("--until", type=float, default=float("inf"), help="last episode to compare")
     parser.add_argument("--window", type=int, default=5, help="moving average over evaluations")
     parser.add_argument("--hold", type=int, default=3, help="evaluations the curve must stay above the threshold")
     args = parser.parse_args(argv)
-    groups = defaultdict(list)
-    for run in sorted(p for p in args.folder.iterdir() if (p / "eval.csv").exists()):
+    out = args.out or args.folders[0]
+    out.mkdir(parents=True, exist_ok=True)
+    runs_found = sorted(p for folder in args.folders for p in folder.iterdir() if (p / "eval.csv").exists())
+    groups, paths = defaultdict(list), {}
+    for run in runs_found:
         m = re.match(r"(?P<scenario>.+)_beta(?P<beta>[0-9.]+)_seed(?P<seed>\d+)$", run.name)
         if m:
-            groups[(m["scenario"], float(m["beta"]))].append((int(m["seed"]), read_eval(run)))
+            key, seed = (m["scenario"], float(m["beta"])), int(m["seed"])
+            if (key, seed) in paths:
+                raise SystemExit(f"two runs of {run.name}: {paths[key, seed]} and {run}")
+            paths[key, seed] = run
+            groups[key].append((seed, read_eval(run, args.until)))
     if not groups:
-        raise SystemExit(f"no runs with eval.csv under {args.folder}")
-    for run in sorted(p for p in args.folder.iterdir() if (p / "eval.csv").exists()):
+        raise SystemExit(f"no runs with eval.csv under {[str(f) for f in args.folders]}")
+    for run in runs_found:
         if not (run / "heatmaps.png").exists():  # a run stopped before its end: draw its figures now
             write_run_figures(run)
     # compare every run over the episodes all runs reached
@@ -73,7 +84,7 @@ def main(argv=None):
         f"compared up to episode {int(next(iter(groups.values()))[0][1][0][common - 1])}.",
         "",
         "| scenario | beta | seeds | highest reward (mean ± std) | episodes to 95% of own best (per seed) "
-        "| episodes to 90% of best over all runs (per seed) | final success | wall time per run (min) |",
+        "| episodes to 90% of best over all runs (per seed) | final success | wall time per run to there (min) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     curves = {}
@@ -95,35 +106,41 @@ def main(argv=None):
         curves[f"{scenario} beta={beta:g}"] = [(ep[:common], ret[:common]) for _, (ep, ret, _, _) in runs]
     table = "\n".join(lines)
     print(table)
-    (args.folder / "summary.md").write_text(table + "\n")
-    path = plot_curves_over_seeds(curves, args.folder / "curves.png",
+    (out / "summary.md").write_text(table + "\n")
+    path = plot_curves_over_seeds(curves, out / "curves.png",
                                   title="greedy evaluation, moving average over 5; mean ± std over seeds",
                                   window=args.window)
     print(f"curves written to {path}")
     # training returns: every episode, far less noisy than 8 greedy episodes per evaluation
     train_curves, n_train = {}, None
     for (scenario, beta), runs in sorted(groups.items()):
-        data = [read_train(args.folder / f"{scenario}_beta{beta}_seed{seed}") for seed, _ in runs]
+        data = [read_train(paths[(scenario, beta), seed], args.until) for seed, _ in runs]
         train_curves[f"{scenario} beta={beta:g}"] = data
         n = min(len(ep) for ep, _ in data)
         n_train = n if n_train is None else min(n_train, n)
     train_curves = {k: [(ep[:n_train], r[:n_train]) for ep, r in v] for k, v in train_curves.items()}
-    path = plot_curves_over_seeds(train_curves, args.folder / "train_curves.png",
+    path = plot_curves_over_seeds(train_curves, out / "train_curves.png",
                                   title="training return, moving average over 200 episodes; mean ± std over seeds",
                                   window=200, ylabel="training episode return")
     print(f"training curves written to {path}")
-    lines = ["", "| scenario | beta | mean training return, episodes " + " | ".join(
-        f"{a + 1}-{b}" for a, b in _bins(n_train)) + " |", "|---|---|" + "---|" * len(_bins(n_train))]
-    for label, data in train_curves.items():
+    bins = _bins(n_train)
+    lines = ["", "| scenario | beta | seeds | mean training return, episodes " + " | ".join(
+        f"{a + 1}-{b}" for a, b in bins) + " |", "|---|---|---|" + "---|" * len(bins)]
+    per_seed = ["", "Per seed (same bins):", ""]
+    for (label, data), (_, runs) in zip(train_curves.items(), sorted(groups.items())):
         scenario, beta = label.split(" beta=")
         cells = []
-        for a, b in _bins(n_train):
+        for a, b in bins:
             m, s = mean_std([r[a:b].mean() for _, r in data])
             cells.append(f"{m:.1f} ± {s:.1f}")
-        lines.append(f"| {scenario} | {beta} | " + " | ".join(cells) + " |")
+        lines.append(f"| {scenario} | {beta} | {len(data)} | " + " | ".join(cells) + " |")
+        for (seed, _), (_, r) in zip(runs, data):
+            per_seed.append(f"- {scenario} beta={beta} seed {seed}: "
+                            + ", ".join(f"{r[a:b].mean():.1f}" for a, b in bins))
+    lines += per_seed
     extra = "\n".join(lines)
     print(extra)
-    with (args.folder / "summary.md").open("a") as f:
+    with (out / "summary.md").open("a") as f:
         f.write(extra + "\n")
 
 
