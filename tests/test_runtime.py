@@ -16,7 +16,8 @@ def _minor_faults_of_reallocating(numel: int, blocks: int, repeats: int) -> int:
         tensors = [torch.empty(numel).fill_(1.0) for _ in range(blocks)]
         del tensors
 
-    one_round()  # warm: the first round faults its pages in under any setting
+    for _ in range(3):  # warm: the first rounds fault their pages in under any setting
+        one_round()
     before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
     for _ in range(repeats):
         one_round()
@@ -28,10 +29,10 @@ def test_keep_freed_memory_stops_page_faults_of_reused_blocks():
     assert keep_freed_memory() is True
     numel = 3 * 2**20 // 4  # 3 MB, one [6, 128, 1024] float32 activation
     pages = 3 * 2**20 // 4096  # 768 pages per block
-    # glibc's defaults here: about 9000 faults (the freed top of the heap is trimmed, then faulted in
-    # again); with the blocks kept: a few hundred at most
+    # glibc's defaults here: 9000 to 60000 faults (each block unmapped on free, or the freed top of the
+    # heap trimmed, then faulted in again); with the blocks kept: 0 to 2 blocks' pages, as the heap settles
     faults = _minor_faults_of_reallocating(numel, blocks=4, repeats=20)
-    assert faults < pages, f"{faults} minor faults for 20 rounds of re-allocating four 3 MB blocks"
+    assert faults < 4 * pages, f"{faults} minor faults for 20 rounds of re-allocating four 3 MB blocks"
 
 
 def test_tune_cpu_runtime_reports_what_it_applied():
