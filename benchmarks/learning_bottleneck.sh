@@ -2,6 +2,8 @@
 # DAMAC beta=1 against beta=0 on Bottleneck at the paper's hyperparameters (experiment=paper), for each
 # seed in SEEDS (default "0 1") and beta in BETAS (default "1.0 0.0"), all runs in parallel (one torch
 # thread each).
+# EXTRA: more Hydra overrides for every run; TAG: a label appended to the scenario in the run names
+# (e.g. TAG=-normrew EXTRA="algo.normalise_rewards=true").
 # Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
 # Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
@@ -9,13 +11,15 @@ cd "$(dirname "$0")/.."
 EPISODES="${EPISODES:-6000}"
 SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/learning}"
+EXTRA="${EXTRA:-}"
+TAG="${TAG:-}"
 mkdir -p "$OUT"
 for seed in $SEEDS; do
   for beta in ${BETAS:-1.0 0.0}; do
-    run="bottleneck_beta${beta}_seed${seed}"
+    run="bottleneck${TAG}_beta${beta}_seed${seed}"
     python -m torchrl_damac.train env=bottleneck experiment=paper algo.beta=$beta seed=$seed \
       train.episodes=$EPISODES train.checkpoint_every=1000 train.checkpoint_buffer=false \
-      train.progress=false logger=none hydra.run.dir="$OUT/$run" > "$OUT/$run.log" 2>&1 &
+      train.progress=false logger=none $EXTRA hydra.run.dir="$OUT/$run" > "$OUT/$run.log" 2>&1 &
   done
 done
 wait

@@ -13,3 +13,4 @@ hidden: 128             # width of the 2 hidden layers
 depth: 2                # hidden layers
 share_params: false     # one network for all agents
 max_grad_norm: null     # gradient clipping (none in the paper)
+normalise_rewards: false  # MAAC's: sampled r_i -> (r_i - mean_i) / std_i over the buffer; lambda stays raw

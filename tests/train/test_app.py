@@ -9,7 +9,9 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
 from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 
@@ -146,3 +148,37 @@ def test_trainer_needs_no_hydra(tmp_path):
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
     assert len(read_rows(tmp_path / "train.csv")) == 4
+
+
+def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
+    """With algo.normalise_rewards the loss sees (r_i - mean_i) / std_i over the whole buffer (numpy's
+    std, ddof 0), the buffer keeps raw rewards, and lambda is not touched."""
+    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=8", "train.eval_every=0", "train.checkpoint_every=0",
+                                            "algo.normalise_rewards=true"]))
+    trainer = Trainer(cfg, tmp_path)
+    trainer.train()
+    stored = trainer.buffer[:]  # every transition the buffer holds, [N]
+    raw = stored.get(("next", "agents", "reward")).numpy()  # [N, n, 1]
+    mean, std = trainer.reward_statistics()
+    np.testing.assert_allclose(mean.numpy(), raw.mean(0), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(std.numpy(), raw.std(0), rtol=1e-5)
+
+    seen = {}
+    original_loss = trainer.loss
+
+    class Spy(torch.nn.Module):
+        in_keys = original_loss.in_keys
+
+        def forward(self, td):
+            seen["reward"] = td.get(("next", "agents", "reward")).clone()
+            seen["lambda"] = td.get(("next", "agents", "lambda")).clone()
+            seen["index"] = td.get("index").clone()
+            return original_loss(td)
+
+    trainer.loss = Spy()
+    trainer.update()
+    index = seen["index"].numpy()
+    expected = (raw[index] - raw.mean(0)) / raw.std(0)
+    np.testing.assert_allclose(seen["reward"].numpy(), expected, rtol=1e-4, atol=1e-5)
+    np.testing.assert_array_equal(seen["lambda"].numpy(), stored.get(("next", "agents", "lambda")).numpy()[index])
+    assert np.abs(raw - trainer.buffer[:].get(("next", "agents", "reward")).numpy()).max() == 0.0

@@ -52,6 +52,9 @@ class AlgoConfig:
     depth: int = 2
     share_params: bool = False  # one actor / critic for all agents instead of one each
     max_grad_norm: Optional[float] = None
+    # MAAC's reward normalisation: every sampled r_i becomes (r_i - mean_i) / std_i over the replay
+    # buffer's stored rewards of agent i; beta * lambda is added unnormalised by the loss
+    normalise_rewards: bool = False
 
 
 @dataclass

@@ -37,6 +37,7 @@ TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collis
                  "loss_actor", "loss_qvalue", "td_error", "advantage", "wall_time")
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 _LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage")
+REWARD_KEY = ("next", "agents", "reward")  # what the env writes and DAMACLoss reads
 
 
 class _CsvTable:
@@ -112,6 +113,7 @@ class Trainer:
         self.train_table = _CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
         self.eval_table = _CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
         self._stored_keys = None
+        self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
 
     # ------------------------------------------------------------------ updates
     def _update_cycles_due(self, before: int, after: int) -> int:
@@ -123,6 +125,10 @@ class Trainer:
     def update(self) -> dict:
         """One gradient step on critic and policies from one uniform batch, then the soft target update."""
         sample = self.buffer.sample()
+        if self.cfg.algo.normalise_rewards:
+            mean, std = self.reward_statistics()
+            reward = sample.get(REWARD_KEY)  # [batch, n, 1]
+            sample.set(REWARD_KEY, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
         out = self.loss(sample)
         for opt in self.optimisers.values():
             opt.zero_grad(set_to_none=True)
@@ -137,6 +143,23 @@ class Trainer:
         self.counters["updates"] += 1
         return {k: float(out[k].detach()) for k in _LOSS_KEYS if k in out.keys()}
 
+    def reward_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-agent mean and std (``[n, 1]`` each) of every reward the replay buffer holds, as MAAC
+        normalises them (``numpy.std``, ddof 0; a std below 1e-8 counts as 1e-8).
+
+        Computed from the storage itself, so it is exact whatever the buffer has overwritten; cached
+        until the next ``extend``.
+        """
+        if self._reward_stats is None:
+            storage = self.buffer.storage
+            # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
+            # slots are exactly what it holds; _storage is the preallocated TensorDict behind it
+            rewards = storage._storage.get(REWARD_KEY)[: len(storage)]  # [N, n, 1]
+            mean = rewards.mean(0)
+            std = rewards.std(0, correction=0).clamp_min(1e-8)
+            self._reward_stats = (mean, std)
+        return self._reward_stats
+
     # --------------------------------------------------------------- collection
     def _store(self, batch: TensorDictBase) -> None:
         if self._stored_keys is None:
@@ -144,6 +167,7 @@ class Trainer:
             keys = batch.keys(True, True)
             self._stored_keys = [k for k in keys if wanted is None or k in wanted]
         self.buffer.extend(batch.select(*self._stored_keys).reshape(-1))
+        self._reward_stats = None
 
     def _account(self, batch: TensorDictBase, losses: list[dict]) -> list[dict]:
         """Add a batch ``[E, T]`` to the running episode sums; return one row per finished episode."""
