@@ -34,9 +34,10 @@ from .config import RunConfig
 __all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
 TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
-                 "loss_actor", "loss_qvalue", "td_error", "advantage", "wall_time")
+                 "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
-_LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage")
+# entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
+_LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage", "entropy")
 REWARD_KEY = ("next", "agents", "reward")  # what the env writes and DAMACLoss reads
 
 
