@@ -206,15 +206,17 @@ def test_actor_gradient_matches_analytic_policy_gradient(beta, entropy_coeff, cr
     assert np.abs(policy_gradient).max() > 0.1  # the case is not trivially zero
 
 
-def test_actor_loss_exact_for_given_samples(monkeypatch):
+@pytest.mark.parametrize("lambda_in_actor", [True, False])
+def test_actor_loss_exact_for_given_samples(monkeypatch, lambda_in_actor):
     """With the draw u ~ pi(o) fixed, loss_actor is
     -mean log pi_i(u_i) (Q_i(u_i, u_-i) - b_i + beta lambda_i) - c_H mean H_i
-    with b_i = sum_u' pi_i(u') Q_i(u', u_-i), computed here by hand (the others' term included)."""
+    with b_i = sum_u' pi_i(u') Q_i(u', u_-i), computed here by hand (the others' term included);
+    with lambda_in_actor=False the beta lambda_i term is absent."""
     g = torch.Generator().manual_seed(5)
     T, S = torch.randn(N, A, generator=g), torch.randn(N, N, A, generator=g)
     beta, c_h, B = 0.5, 0.2, 3
     loss, _ = make_loss(probabilistic_actor(ObsLogits(A, 1.0)), table_critic(T, S), beta=beta,
-                        entropy_coeff=c_h)
+                        entropy_coeff=c_h, lambda_in_actor=lambda_in_actor)
     obs = torch.randn(B, N, A + 1, generator=g)
     lam_next = torch.rand(B, N, 1, generator=g)
     drawn = torch.tensor([[0, 2], [1, 1], [2, 0]])
@@ -229,7 +231,7 @@ def test_actor_loss_exact_for_given_samples(monkeypatch):
             others = sum(float(S[i, j, drawn[b, j]]) for j in range(N) if j != i)
             q = T[i].numpy() * float(obs[b, i, -1]) + others  # Q_i(u', u_-i) for every u'
             advantages[b, i] = q[drawn[b, i]] - pi @ q
-            weight = advantages[b, i] + beta * float(lam_next[b, i, 0])
+            weight = advantages[b, i] + (beta * float(lam_next[b, i, 0]) if lambda_in_actor else 0.0)
             entropy = -(pi * np.log(pi)).sum()
             expected += (-np.log(pi[drawn[b, i]]) * weight - c_h * entropy) / (B * N)
     assert value.item() == pytest.approx(expected, rel=1e-5)
@@ -298,6 +300,8 @@ def test_bad_arguments_are_named():
         DAMACLoss(actor, critic, lambda_reading="previous")
     with pytest.raises(ValueError, match="'median'"):
         DAMACLoss(actor, critic, priority_reduction="median")
+    with pytest.raises(TypeError, match="lambda_in_actor.*'yes'"):
+        DAMACLoss(actor, critic, lambda_in_actor="yes")
     with pytest.raises(TypeError, match="get_dist"):
         DAMACLoss(critic, critic)
     loss = DAMACLoss(actor, critic)

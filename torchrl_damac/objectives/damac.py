@@ -97,7 +97,8 @@ class DAMACLoss(LossModule):
 
     With a *state* utility (lambda does not depend on u_i, as for :class:`AStarLambda`), the
     ``beta * lambda_i`` term does not change the expectation of this gradient (``E[grad log pi] = 0``);
-    it only adds variance. The domain knowledge reaches the policy through the critic (eq. 2).
+    it only adds variance. The domain knowledge reaches the policy through the critic (eq. 2);
+    ``lambda_in_actor=False`` drops the term from the actor's weight.
 
     The draws ``u'`` and ``u`` are made explicitly from the policies' distributions (``get_dist``):
     a loss's ``forward`` runs under ``ExplorationType.DETERMINISTIC``, where ``actor(td)`` would
@@ -122,6 +123,10 @@ class DAMACLoss(LossModule):
         beta: weight of the domain utility, ``>= 0`` (1 in the paper; 0 recovers plain MARL and then
             the lambda entries may be absent). A schedulable buffer: ``loss.beta = 0.5`` works.
         lambda_reading: ``"next"`` (lambda of o_{t+1}, default) or ``"current"`` (lambda of o_t).
+        lambda_in_actor: add ``beta * lambda_i`` to the advantage in the actor loss, as eq. 3 writes it
+            (``True``, default). ``False`` keeps lambda in the critic target only: the expected policy
+            gradient is the same (see above), without the variance. With lambda in [0.5, 1] and
+            advantages of order 0.01 (measured on Bottleneck) the eq. 3 weight is ~99% lambda.
         entropy_coeff: entropy bonus ``c_H >= 0`` (0 for DAMAC). A schedulable buffer.
         entropy_in_target: add ``c_H * H(pi_target(o'_i))`` to the bootstrapped value (soft target).
         delay_actor: keep a target policy (``True``, default) moved by a ``SoftUpdate``.
@@ -217,6 +222,7 @@ class DAMACLoss(LossModule):
         *,
         beta: float = 1.0,
         lambda_reading: str = "next",
+        lambda_in_actor: bool = True,
         entropy_coeff: float = 0.0,
         entropy_in_target: bool = True,
         delay_actor: bool = True,
@@ -245,6 +251,9 @@ class DAMACLoss(LossModule):
         super().__init__()
         self._in_keys = None
         self.lambda_reading = lambda_reading
+        if not isinstance(lambda_in_actor, bool):
+            raise TypeError(f"lambda_in_actor must be a bool, got {lambda_in_actor!r}")
+        self.lambda_in_actor = lambda_in_actor
         self.entropy_in_target = bool(entropy_in_target)
         self.priority_reduction = priority_reduction
         self.reduction = reduction
@@ -408,7 +417,9 @@ class DAMACLoss(LossModule):
         """
         keys = self.tensor_keys
         reward_shape = tensordict.get(("next", keys.reward)).shape
-        lambda_term = self._domain_utility(tensordict, reward_shape).squeeze(-1)  # beta * lambda_i, [*B, n]
+        lambda_term = None
+        if self.lambda_in_actor:
+            lambda_term = self._domain_utility(tensordict, reward_shape).squeeze(-1)  # beta * lambda_i, [*B, n]
         actor_td = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
             dist = self.actor_network.get_dist(actor_td)  # pi_theta_i(. | o_i), logits [*B, n, A]
@@ -423,7 +434,8 @@ class DAMACLoss(LossModule):
                 q = self.qvalue_network(critic_td).get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
             baseline = (pi * q).sum(-1)  # b_i = sum_u' pi_i(u'|o_i) Q_i(o, (u', u_-i)), [*B, n]
             advantage = q.gather(-1, action.unsqueeze(-1)).squeeze(-1) - baseline  # A_i, [*B, n]
-            weight = advantage + lambda_term  # A_i + beta lambda_i (eq. 3), detached
+            # A_i + beta lambda_i (eq. 3), or A_i alone with lambda in the critic only; detached
+            weight = advantage + lambda_term if self.lambda_in_actor else advantage
         # mean over agents (eq. 3 and the entropy bonus), [*B]
         per_sample = -(log_prob * weight).mean(-1) - self.entropy_coeff * entropy.mean(-1)
         weights = self._maybe_get_priority_weight(tensordict)

@@ -41,7 +41,8 @@ def build_loss(cfg: RunConfig, n_agents: int, obs_dim: int, n_actions: int) -> D
     net = dict(share_params=a.share_params, num_cells=a.hidden, depth=a.depth, device=cfg.device)
     actor = make_actor(n_agents, obs_dim, n_actions, **net)
     critic = make_critic(n_agents, obs_dim, n_actions, **net)
-    loss = DAMACLoss(actor, critic, beta=a.beta, lambda_reading=a.lambda_reading, entropy_coeff=a.entropy_coeff)
+    loss = DAMACLoss(actor, critic, beta=a.beta, lambda_reading=a.lambda_reading,
+                     lambda_in_actor=a.lambda_in_actor, entropy_coeff=a.entropy_coeff)
     loss.make_value_estimator(gamma=a.gamma)
     return loss
 

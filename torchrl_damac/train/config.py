@@ -43,6 +43,7 @@ class AlgoConfig:
     name: str = "damac"
     beta: float = 1.0  # weight of the utility lambda (eq. 1-3); 0 recovers plain MARL
     lambda_reading: str = "next"  # next: lambda(o_{t+1}) | current: lambda(o_t)
+    lambda_in_actor: bool = True  # beta * lambda in the actor's weight as eq. 3 (false: critic only)
     entropy_coeff: float = 0.0
     gamma: float = 0.99
     tau: float = 1e-3  # soft target update of critic and policy
