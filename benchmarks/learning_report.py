@@ -56,12 +56,14 @@ def main(argv=None):
     parser.add_argument("folders", type=Path, nargs="+")
     parser.add_argument("--out", type=Path, default=None, help="where summary.md and the curves go")
     parser.add_argument("--until", type=float, default=float("inf"), help="last episode to compare")
+    parser.add_argument("--match", default=".*", help="only run directories whose name matches this regex")
     parser.add_argument("--window", type=int, default=5, help="moving average over evaluations")
     parser.add_argument("--hold", type=int, default=3, help="evaluations the curve must stay above the threshold")
     args = parser.parse_args(argv)
     out = args.out or args.folders[0]
     out.mkdir(parents=True, exist_ok=True)
-    runs_found = sorted(p for folder in args.folders for p in folder.iterdir() if (p / "eval.csv").exists())
+    runs_found = sorted(p for folder in args.folders for p in folder.iterdir()
+                        if (p / "eval.csv").exists() and re.fullmatch(args.match, p.name))
     groups, paths = defaultdict(list), {}
     for run in runs_found:
         m = re.match(r"(?P<scenario>.+)_beta(?P<beta>[0-9.]+)_seed(?P<seed>\d+)$", run.name)

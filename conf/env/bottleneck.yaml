@@ -9,3 +9,4 @@ integrator: velocity_first  # velocity_first (original MPE) | position_first (mp
 compile_step: false       # torch.compile the physics step
 lambda_resolution: null   # lambda grid cell side; null: the map's 0.25 cells
 lambda_connectivity: 8    # 4 | 8
+lambda_floor: 0.5        # lambda at the largest path cost: 0.5 is Algorithm 2, 0 spreads lambda over [0, 1]

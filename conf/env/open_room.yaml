@@ -9,3 +9,4 @@ integrator: velocity_first
 compile_step: false
 lambda_resolution: null
 lambda_connectivity: 8
+lambda_floor: 0.5        # lambda at the largest path cost: 0.5 is Algorithm 2, 0 spreads lambda over [0, 1]

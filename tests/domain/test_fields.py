@@ -42,6 +42,23 @@ def test_corridor_lambda_by_hand():
     np.testing.assert_allclose(lam, [0.5, 2 / 3, 5 / 6, 1.0], atol=1e-6)
 
 
+@pytest.mark.parametrize("floor, expected", [
+    (0.0, [0.0, 1 / 3, 2 / 3, 1.0]),  # lambda = 1 - c / C_max
+    (0.25, [0.25, 0.5, 0.75, 1.0]),  # lambda = 1 - 0.75 c / C_max
+])
+def test_corridor_lambda_floor_by_hand(floor, expected):
+    field = LambdaField(ascii_scenario(CORRIDOR), floor=floor)
+    goal = point_in(CORRIDOR, 1, 4)
+    lam = field_lambda(field, [point_in(CORRIDOR, 1, c, 0.3, 0.7) for c in (1, 2, 3, 4)], [goal] * 4)
+    np.testing.assert_allclose(lam, expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("floor", [-0.1, 1.0, "half", True])
+def test_bad_lambda_floor_is_named(floor):
+    with pytest.raises(ValueError, match=f"floor.*{floor!r}"):
+        LambdaField(ascii_scenario(CORRIDOR), floor=floor)
+
+
 @pytest.mark.parametrize("connectivity, solver, expected", [
     (8, "dijkstra", 2 * math.sqrt(2) * H),  # two diagonal moves
     (4, "dijkstra", 4 * H),

@@ -72,6 +72,7 @@ def test_unknown_scenario_or_algorithm_lists_the_known_ones():
     ("train.episodes=0", "train.episodes=0"),
     ("device=cuda:7", "device='cuda:7'"),
     ("env.name=maze", "known scenarios are"),
+    ("env.lambda_floor=1.5", "env.lambda_floor=1.5"),
 ])
 def test_bad_values_fail_before_training(override, message):
     overrides = ["train.buffer_size=1024"] if "batch_size" in override else []
@@ -141,6 +142,16 @@ def test_wandb_logger_works_offline(tmp_path, monkeypatch):
     run(cfg, tmp_path / "run")
     offline_runs = list((tmp_path / "run").rglob("offline-run-*"))
     assert offline_runs, "no offline wandb run directory was written"
+
+
+def test_lambda_options_reach_the_transform_and_the_loss():
+    from torchrl_damac.train.builders import build_env, build_loss
+
+    cfg = to_run_config(compose_cfg(TINY + ["env.lambda_floor=0.0", "algo.lambda_in_actor=false"]))
+    env = build_env(cfg, 2, seed=0)
+    lam = env.reset()["agents", "lambda"]
+    assert env.transform.field.floor == 0.0 and float(lam.min()) >= 0.0
+    assert build_loss(cfg, 3, 18, 5).lambda_in_actor is False
 
 
 def test_trainer_needs_no_hydra(tmp_path):

@@ -36,6 +36,11 @@ meant.) A cell from which the goal cell cannot be reached on the grid (a pocket 
 spawn-to-goal route; construction checks that every spawn cell reaches every goal cell of its
 route) is given ``c = C_max``, the worst reachable value, ``lambda = 1/2``. If the grid has a single free cell,
 ``C_max = 0`` and lambda is 1.
+
+``floor`` generalises the ``1/2``: ``lambda = 1 - (1 - floor) c / C_max`` takes the value ``floor`` at
+``c = C_max``; ``floor = 1/2`` (default) is Algorithm 2, ``floor = 0`` spreads lambda over ``[0, 1]``
+(twice the slope per unit of path; lambda is then 0 at the farthest cells, outside the paper's
+``(0, 1]``).
 """
 from __future__ import annotations
 
@@ -171,22 +176,31 @@ def solve_all_pairs(
     return np.stack([_user_field(solver, grid, g) for g in range(n)])
 
 
-def normalise_costs(cost: np.ndarray) -> tuple[np.ndarray, float]:
-    """Lambda from path costs: ``1 - c / (2 C_max)`` (module docstring), float64 like ``cost``.
+def check_floor(floor) -> float:
+    """``floor`` (lambda at the largest cost) as a float in ``[0, 1)``, or a ``ValueError`` naming it."""
+    if isinstance(floor, bool) or not isinstance(floor, (int, float)) or not 0.0 <= floor < 1.0:
+        raise ValueError(f"lambda floor must be a float in [0, 1) (0.5 is Algorithm 2), got {floor!r}")
+    return float(floor)
+
+
+def normalise_costs(cost: np.ndarray, floor: float = 0.5) -> tuple[np.ndarray, float]:
+    """Lambda from path costs: ``1 - (1 - floor) c / C_max`` (module docstring), float64 like ``cost``.
 
     Returns ``(lambda, C_max)``; unreachable entries (``inf``) take ``c = C_max``.
     """
     finite = np.isfinite(cost)
     c_max = float(cost[finite].max()) if finite.any() else 0.0
-    return lambda_of_cost(cost, c_max), c_max
+    return lambda_of_cost(cost, c_max, floor), c_max
 
 
-def lambda_of_cost(cost: np.ndarray, c_max: float) -> np.ndarray:
-    """``lambda = 1 - c / (2 C_max)`` elementwise (Algorithm 2), ``c = C_max`` where ``cost`` is inf."""
+def lambda_of_cost(cost: np.ndarray, c_max: float, floor: float = 0.5) -> np.ndarray:
+    """``lambda = 1 - (1 - floor) c / C_max`` elementwise (``floor = 1/2``: ``1 - c / (2 C_max)``,
+    Algorithm 2), ``c = C_max`` where ``cost`` is inf."""
+    floor = check_floor(floor)
     cost = np.asarray(cost, dtype=np.float64)
     if c_max == 0.0:
         return np.ones_like(cost)
-    return 1.0 - np.where(np.isfinite(cost), cost, c_max) / (2.0 * c_max)
+    return 1.0 - (1.0 - floor) * np.where(np.isfinite(cost), cost, c_max) / c_max
 
 
 # ------------------------------------------------------------------ route checks
@@ -279,6 +293,7 @@ class LambdaField:
         connectivity: 8 (default; diagonals of cost ``sqrt(2) h``, no corner cutting) or 4.
         solver: ``"dijkstra"``, ``"bfs"`` or a callable (module docstring).
         max_table_entries: refuse grids whose ``n_free ** 2`` table would be larger.
+        floor: lambda at the largest cost, in ``[0, 1)``; 1/2 (default) is Algorithm 2.
 
     Attributes:
         grid: the :class:`OccupancyGrid`.
@@ -298,14 +313,16 @@ class LambdaField:
         connectivity: int = 8,
         solver: Solver = "dijkstra",
         max_table_entries: int = DEFAULT_MAX_TABLE_ENTRIES,
+        floor: float = 0.5,
     ):
         self.scenario = scenario
+        self.floor = check_floor(floor)
         self.connectivity = _check_connectivity(connectivity)
         self.solver = _check_solver(solver)
         self.grid = rasterise(scenario, resolution)
         self.cost = solve_all_pairs(self.grid, self.solver, self.connectivity, max_table_entries)
         check_routes(scenario, self.grid, self.cost, self.connectivity)
-        lam, self.c_max = normalise_costs(self.cost)
+        lam, self.c_max = normalise_costs(self.cost, self.floor)
         self.lambda_table = lam.astype(np.float32)
 
     def free_index_of(self, xy) -> np.ndarray:
@@ -322,7 +339,7 @@ class LambdaField:
     def lambda_grid(self, goal_xy) -> np.ndarray:
         """Lambda ``[ny, nx]`` (float64) over the map for the goal at ``goal_xy``; NaN at blocked cells."""
         cost = self.cost_grid(goal_xy)
-        return np.where(np.isnan(cost), np.nan, lambda_of_cost(np.where(np.isnan(cost), 0.0, cost), self.c_max))
+        return np.where(np.isnan(cost), np.nan, lambda_of_cost(np.where(np.isnan(cost), 0.0, cost), self.c_max, self.floor))
 
     def path(self, start_xy, goal_xy) -> np.ndarray:
         """A shortest path from the cell of ``start_xy`` to the cell of ``goal_xy``: cell centres ``[L, 2]``.

@@ -53,6 +53,8 @@ class AStarLambda(Transform):
         position_key, goal_key: where the agents' positions and goals ``[*B, n, 2]`` are read.
         out_key: where lambda ``[*B, n, 1]`` is written.
         max_table_entries: refuse grids whose ``n_free ** 2`` lambda table is larger.
+        floor: lambda at the largest path cost, in ``[0, 1)``: ``lambda = 1 - (1 - floor) c / C_max``.
+            1/2 (default) is Algorithm 2's ``1 - c / (2 C_max)``; 0 spreads lambda over ``[0, 1]``.
 
     Raises:
         ValueError, TypeError: bad resolution/connectivity/solver, a blocked spawn or goal cell, or a
@@ -80,10 +82,12 @@ class AStarLambda(Transform):
         goal_key: NestedKey = ("agents", "goal"),
         out_key: NestedKey = ("agents", "lambda"),
         max_table_entries: int = DEFAULT_MAX_TABLE_ENTRIES,
+        floor: float = 0.5,
     ):
         position_key, goal_key, out_key = _as_key(position_key), _as_key(goal_key), _as_key(out_key)
         super().__init__(in_keys=[position_key, goal_key], out_keys=[out_key])
-        self.field = LambdaField(get_scenario(scenario), resolution, connectivity, solver, max_table_entries)
+        self.field = LambdaField(get_scenario(scenario), resolution, connectivity, solver, max_table_entries,
+                                 floor)
         self.register_buffer("lambda_table", torch.from_numpy(self.field.lambda_table))  # [n_free, n_free]
         index = GridIndex.from_grid(self.field.grid)
         self._grid_geometry = index[:-1]  # (x0, y0, resolution, nx, ny)

@@ -25,7 +25,7 @@ def scenario_overrides(cfg: RunConfig) -> dict:
 
 def build_env(cfg: RunConfig, num_envs: int, seed: int):
     """The batched scenario env with the lambda transform (always on: beta = 0 still logs lambda)."""
-    lambda_kwargs = {"connectivity": cfg.env.lambda_connectivity}
+    lambda_kwargs = {"connectivity": cfg.env.lambda_connectivity, "floor": cfg.env.lambda_floor}
     if cfg.env.lambda_resolution is not None:
         lambda_kwargs["resolution"] = cfg.env.lambda_resolution
     return make_env(

@@ -34,6 +34,7 @@ class EnvConfig:
     compile_step: bool = False  # torch.compile the physics step (pays off at many envs)
     lambda_resolution: Optional[float] = None  # lambda grid cell side; None = the map's cell
     lambda_connectivity: int = 8  # 4 or 8
+    lambda_floor: float = 0.5  # lambda at the largest path cost; 0.5 is Algorithm 2, 0 spreads it over [0, 1]
 
 
 @dataclass
@@ -115,6 +116,8 @@ class RunConfig:
             bad("env.integrator", e.integrator, "velocity_first or position_first")
         if e.lambda_connectivity not in (4, 8):
             bad("env.lambda_connectivity", e.lambda_connectivity, "4 or 8")
+        if not 0 <= e.lambda_floor < 1:
+            bad("env.lambda_floor", e.lambda_floor, "must be in [0, 1) (0.5 is Algorithm 2)")
         if a.name not in ALGORITHMS:
             bad("algo.name", a.name, f"known algorithms are {list(ALGORITHMS)}")
         if a.beta < 0:
