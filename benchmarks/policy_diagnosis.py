@@ -8,7 +8,10 @@ with greedy actions, then prints for each run:
   action has probability > 0.99;
 * the mean probability of each action ``[no-op, -x, +x, -y, +y]`` over the visited states;
 * the mean final distance to the goal, the share of agents within the goal radius at the end, and
-  how many agents end pressed against a wall (within an agent radius plus 0.01 of one).
+  how many agents end pressed against a wall (within an agent radius plus 0.01 of one);
+* on one stochastic rollout of the training envs (what the actor loss sees), the mean ``|A_i|`` of
+  the counterfactual advantage and the mean ``beta * lambda_i``: eq. 3 weights ``log pi`` by their
+  sum, so when the second dwarfs the first the policy gradient is mostly the lambda term.
 
 Usage: ``python benchmarks/policy_diagnosis.py RUN [RUN ...]``.
 """
@@ -51,6 +54,10 @@ def diagnose(run: Path) -> dict:
     final = data.get(("next", "agents", "position"))[:, -1]  # [E, n, 2]
     distance = (final - data.get(("agents", "goal"))[:, -1]).norm(dim=-1)  # [E, n]
     walls = torch.as_tensor(scenario.walls, dtype=final.dtype)
+    with set_exploration_type(ExplorationType.RANDOM):
+        collected = trainer.env.rollout(scenario.max_steps, trainer.actor, break_when_any_done=False)
+    _, actor_meta = trainer.loss.actor_loss(collected.reshape(-1))
+    lambda_ = collected.get(("next", "agents", "lambda"))
     return {
         "episodes": trainer.counters["episodes"],
         "entropy_mean": float(entropy.mean()), "entropy_median": float(entropy.median()),
@@ -59,6 +66,8 @@ def diagnose(run: Path) -> dict:
         "final_distance": float(distance.mean()),
         "at_goal": float((distance < scenario.goal_radius).float().mean()),
         "at_wall": float((wall_gap(final, walls) < scenario.agent_radius + 0.01).float().mean()),
+        "advantage": float(actor_meta["advantage"].abs().mean()),
+        "lambda_term": float(trainer.loss.beta * lambda_.mean()),
     }
 
 
@@ -68,13 +77,15 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     print(f"| run | episodes | entropy mean / median (uniform {math.log(5):.2f}) | p_max > 0.99 | "
-          + " | ".join(f"p({a})" for a in ACTIONS) + " | final distance | at goal | against a wall |")
-    print("|---|---|---|---|" + "---|" * len(ACTIONS) + "---|---|---|")
+          + " | ".join(f"p({a})" for a in ACTIONS) + " | final distance | at goal | against a wall "
+          "| mean abs(A) | mean beta lambda |")
+    print("|---|---|---|---|" + "---|" * len(ACTIONS) + "---|---|---|---|---|")
     for run in args.runs:
         d = diagnose(run)
         print(f"| {run.name} | {d['episodes']} | {d['entropy_mean']:.2g} / {d['entropy_median']:.2g} "
               f"| {d['deterministic_share']:.0%} | " + " | ".join(f"{p:.2f}" for p in d["action_shares"])
-              + f" | {d['final_distance']:.2f} | {d['at_goal']:.0%} | {d['at_wall']:.0%} |")
+              + f" | {d['final_distance']:.2f} | {d['at_goal']:.0%} | {d['at_wall']:.0%} "
+              f"| {d['advantage']:.3f} | {d['lambda_term']:.2f} |")
 
 
 if __name__ == "__main__":
