@@ -1,0 +1,10 @@
+- env=bottleneck
+- experiment=paper
+- algo.beta=2.0
+- seed=0
+- train.episodes=2400
+- train.checkpoint_every=1000
+- train.checkpoint_buffer=false
+- train.progress=false
+- logger=none
+- algo.lambda_in_actor=false
