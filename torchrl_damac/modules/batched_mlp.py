@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MultiAgentMLP
 
-__all__ = ["BatchedMultiAgentMLP", "agent_major_mlp", "to_batch_major"]
+__all__ = ["BatchedMultiAgentMLP", "agent_major_mlp"]
 
 # activations that act elementwise, so they can run in any layout
 _ELEMENTWISE = (nn.LeakyReLU, nn.ReLU, nn.Tanh, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity)
@@ -32,30 +32,6 @@ def _activate(layer: nn.Module, h: torch.Tensor) -> torch.Tensor:
     if isinstance(layer, nn.ReLU):
         return F.relu_(h)
     return layer(h)
-
-
-class _ContiguousGrad(torch.autograd.Function):
-    """Identity whose backward hands on a contiguous gradient.
-
-    The gradient of ``out.permute(...)`` arrives as a permuted (strided) view; MKL's batched GEMMs run
-    several times slower on it than on a contiguous copy (measured: the output layer's two backward
-    GEMMs at ``[n, 5, 1024]`` took ~1 ms each instead of ~0.2 ms).
-    """
-
-    @staticmethod
-    def forward(ctx, x):
-        return x.view_as(x)
-
-    @staticmethod
-    def backward(ctx, grad):
-        return grad.contiguous()
-
-
-def to_batch_major(out: torch.Tensor) -> torch.Tensor:
-    """Agent-major ``[n, F, B]`` -> contiguous batch-major ``[B, n, F]`` (gradients flow back contiguous)."""
-    if out.requires_grad:
-        out = _ContiguousGrad.apply(out)
-    return out.permute(2, 0, 1).contiguous()
 
 
 def agent_major_mlp(layers, h: torch.Tensor, start: int = 0) -> torch.Tensor:
@@ -115,7 +91,6 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
                 f"Multi-agent network expected input with shape[-2]={self.n_agents}, got {list(x.shape)}"
             )
         *batch, n, n_in = x.shape
-        # [n, in, B], copied: a bmm on the strided view is ~4x slower than the copy (0.6 MB at B=1024)
-        h = x.reshape(-1, n, n_in).permute(1, 2, 0).contiguous()
+        h = x.reshape(-1, n, n_in).permute(1, 2, 0)  # [n, in, B]
         out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
-        return to_batch_major(out).view(*batch, n, out.shape[1])
+        return out.permute(2, 0, 1).contiguous().view(*batch, n, out.shape[1])

@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from tensordict.nn import TensorDictModule
 from torch import nn
 from .actor import _check_positive_int
-from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp, to_batch_major
+from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp
 
 __all__ = ["CounterfactualCritic", "counterfactual_inputs", "make_critic"]
 
@@ -153,7 +153,7 @@ class CounterfactualCritic(nn.Module):
         # + W1_act[i] a_-i + b1[i]
         h = h.baddbmm_(weight[..., joint:], others_actions).add_(bias.unsqueeze(-1))
         out = agent_major_mlp(layers, h, start=1)  # [n, A, B]
-        return to_batch_major(out).view(*batch, n, n_actions)
+        return out.permute(2, 0, 1).contiguous().view(*batch, n, n_actions)
 
 
 def make_critic(
