@@ -179,6 +179,7 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
 
     class Spy(torch.nn.Module):
         in_keys = original_loss.in_keys
+        tensor_keys = original_loss.tensor_keys
 
         def forward(self, td):
             seen["reward"] = td.get(("next", "agents", "reward")).clone()

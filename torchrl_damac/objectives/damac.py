@@ -416,10 +416,6 @@ class DAMACLoss(LossModule):
             ``H(pi_i(. | o_i))`` ``[*B, n]``, both detached.
         """
         keys = self.tensor_keys
-        reward_shape = tensordict.get(("next", keys.reward)).shape
-        lambda_term = None
-        if self.lambda_in_actor:
-            lambda_term = self._domain_utility(tensordict, reward_shape).squeeze(-1)  # beta * lambda_i, [*B, n]
         actor_td = tensordict.select(*self.actor_network.in_keys, strict=False)
         with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
             dist = self.actor_network.get_dist(actor_td)  # pi_theta_i(. | o_i), logits [*B, n, A]
@@ -434,8 +430,10 @@ class DAMACLoss(LossModule):
                 q = self.qvalue_network(critic_td).get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
             baseline = (pi * q).sum(-1)  # b_i = sum_u' pi_i(u'|o_i) Q_i(o, (u', u_-i)), [*B, n]
             advantage = q.gather(-1, action.unsqueeze(-1)).squeeze(-1) - baseline  # A_i, [*B, n]
-            # A_i + beta lambda_i (eq. 3), or A_i alone with lambda in the critic only; detached
-            weight = advantage + lambda_term if self.lambda_in_actor else advantage
+            weight = advantage  # detached; + beta lambda_i (eq. 3) unless lambda is in the critic only
+            if self.lambda_in_actor:
+                reward_shape = tensordict.get(("next", keys.reward)).shape
+                weight = weight + self._domain_utility(tensordict, reward_shape).squeeze(-1)  # [*B, n]
         # mean over agents (eq. 3 and the entropy bonus), [*B]
         per_sample = -(log_prob * weight).mean(-1) - self.entropy_coeff * entropy.mean(-1)
         weights = self._maybe_get_priority_weight(tensordict)

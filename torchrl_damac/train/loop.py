@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDictBase
+from tensordict.utils import unravel_key
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
@@ -38,7 +39,6 @@ TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collis
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 # entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
 _LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage", "entropy")
-REWARD_KEY = ("next", "agents", "reward")  # what the env writes and DAMACLoss reads
 
 
 class _CsvTable:
@@ -128,8 +128,9 @@ class Trainer:
         sample = self.buffer.sample()
         if self.cfg.algo.normalise_rewards:
             mean, std = self.reward_statistics()
-            reward = sample.get(REWARD_KEY)  # [batch, n, 1]
-            sample.set(REWARD_KEY, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
+            key = self._reward_key()
+            reward = sample.get(key)  # [batch, n, 1]
+            sample.set(key, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
         out = self.loss(sample)
         for opt in self.optimisers.values():
             opt.zero_grad(set_to_none=True)
@@ -144,6 +145,10 @@ class Trainer:
         self.counters["updates"] += 1
         return {k: float(out[k].detach()) for k in _LOSS_KEYS if k in out.keys()}
 
+    def _reward_key(self) -> tuple:
+        """The loss's reward key under ``"next"``, where transitions hold r_t."""
+        return unravel_key(("next", self.loss.tensor_keys.reward))
+
     def reward_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-agent mean and std (``[n, 1]`` each) of every reward the replay buffer holds, as MAAC
         normalises them (``numpy.std``, ddof 0; a std below 1e-8 counts as 1e-8).
@@ -155,7 +160,7 @@ class Trainer:
             storage = self.buffer.storage
             # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
             # slots are exactly what it holds; _storage is the preallocated TensorDict behind it
-            rewards = storage._storage.get(REWARD_KEY)[: len(storage)]  # [N, n, 1]
+            rewards = storage._storage.get(self._reward_key())[: len(storage)]  # [N, n, 1]
             mean = rewards.mean(0)
             std = rewards.std(0, correction=0).clamp_min(1e-8)
             self._reward_stats = (mean, std)
