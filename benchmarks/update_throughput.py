@@ -13,6 +13,12 @@ forward and backward passes, counted at dispatch). The ceiling is the best susta
 ``[1024, 128] x [128, 128]`` GEMM loop at the same thread count; ``floor ms = FLOPs / ceiling`` and
 ``of ceiling = floor / measured``.
 
+Memory traffic: the same pass records the bytes each op reads and writes (views excluded; see
+:class:`OpCost`). Against the copy bandwidth of a buffer that stays in cache and of one that does
+not, measured in the same process, that gives a traffic floor and a roofline floor (per op, the
+slower of FLOPs / ceiling and bytes / bandwidth, summed). On this machine most of the gap between
+the FLOP floor and the measured time is elementwise work moving 3 MB activations.
+
 Each (threads, runtime) configuration runs in a fresh process. ``runtime=tuned`` applies
 :func:`torchrl_damac.runtime.tune_cpu_runtime` (flush denormals, keep freed memory) as the Trainer does;
 ``runtime=default`` is torch's defaults, the peer in the same run. ``page faults/s`` are the process's
@@ -23,6 +29,7 @@ Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2] [--r
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import platform
@@ -34,6 +41,7 @@ import time
 import torch
 from tensordict import TensorDict
 from torch.utils._python_dispatch import TorchDispatchMode
+from torch.utils._pytree import tree_flatten
 from torch.utils.flop_counter import flop_registry
 from torchrl.objectives import SoftUpdate
 
@@ -46,6 +54,7 @@ SIZES = (("bottleneck", 3, 18), ("crossing_corridor", 6, 24))
 RUNTIMES = ("tuned", "default")
 MAAC_REFERENCE = {3: 11.0, 6: 4.5}  # updates/s of the MAAC reference code, one thread, batch 1024
 N_ACTIONS = 5
+CACHE_MB, DRAM_MB = 8, 512  # copy sizes for the in-cache and out-of-cache stream bandwidth
 
 
 def make_batch(batch_size: int, n_agents: int, obs_dim: int, seed: int = 0) -> TensorDict:
@@ -114,31 +123,71 @@ def matmul_ceiling(seconds: float) -> float:
     return rate(gemms, seconds) * reps * 2 * 1024 * 128 * 128
 
 
-class FlopCount(TorchDispatchMode):
-    """FLOPs of the matmul-like ops dispatched inside the context, by ``torch.utils.flop_counter``'s formulas.
+def _tensors(tree) -> list[torch.Tensor]:
+    return [x for x in tree_flatten(tree)[0] if isinstance(x, torch.Tensor)]
 
-    (``FlopCounterMode`` itself cannot be used here: its module tracker evaluates ``TensorDictParams``
-    as booleans.) Ops run under ``torch.vmap`` are counted after batching, as the ``bmm`` they become.
+
+def _nbytes(t: torch.Tensor) -> int:
+    """Bytes an op reads or writes through ``t``: its elements, or its storage if that is smaller
+    (an expanded tensor reads its storage once)."""
+    return min(t.numel() * t.element_size(), t.untyped_storage().nbytes())
+
+
+class OpCost(TorchDispatchMode):
+    """Per dispatched op: FLOPs (``torch.utils.flop_counter``'s formulas, matmul-like ops only) and
+    bytes moved, a lower bound on its memory traffic if no operand stays in cache between ops.
+
+    Bytes: every distinct input storage read once, every output written once, every argument the
+    op mutates in place (``add_``, Adam's state) read and written. Views (``transpose``, ``detach``,
+    ``view``) move nothing. (``FlopCounterMode`` itself cannot be used here: its module tracker
+    evaluates ``TensorDictParams`` as booleans.)
     """
 
     def __init__(self):
         super().__init__()
-        self.total = 0
+        self.ops: list[tuple[int, int]] = []  # (flops, bytes) per op, in dispatch order
 
     def __torch_dispatch__(self, func, types, args=(), kwargs=None):
         kwargs = kwargs or {}
         out = func(*args, **kwargs)
         formula = flop_registry.get(func._overloadpacket)
-        if formula is not None:
-            self.total += formula(*args, **kwargs, out_val=out)
+        flops = formula(*args, **kwargs, out_val=out) if formula is not None else 0
+        moved = 0
+        if not func.is_view:
+            reads = {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors((args, kwargs))}
+            moved = sum(reads.values())
+            mutated = [a.name for a in func._schema.arguments if a.alias_info is not None and a.alias_info.is_write]
+            bound = dict(zip((a.name for a in func._schema.arguments), args)) | kwargs
+            written = {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors([bound.get(m) for m in mutated])}
+            written |= {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors(out)}
+            moved += sum(written.values())
+        self.ops.append((flops, moved))
         return out
 
+    def floors(self, ceiling: float, bandwidth: float) -> dict:
+        """Lower bounds on the update's time (s): ``flop`` = FLOPs / ceiling, ``traffic`` = bytes /
+        bandwidth, ``roofline`` = sum over ops of the larger of the two (each op waits for its slower
+        resource)."""
+        return {
+            "flop": sum(f for f, _ in self.ops) / ceiling,
+            "traffic": sum(b for _, b in self.ops) / bandwidth,
+            "roofline": sum(max(f / ceiling, b / bandwidth) for f, b in self.ops),
+        }
 
-def update_flops(update, batch) -> int:
-    counter = FlopCount()
+
+def update_cost(update, batch) -> OpCost:
+    counter = OpCost()
     with counter:
         update(batch)
-    return counter.total
+    return counter
+
+
+def stream_bandwidth(megabytes: int, seconds: float) -> float:
+    """Bytes/s of ``y.copy_(x)`` over ``megabytes`` (read + write counted): a buffer that stays in
+    cache (a few MB, like one activation) or one that does not (hundreds of MB)."""
+    x = torch.randn(megabytes * 2**20 // 4)
+    y = torch.empty_like(x)
+    return rate(lambda: y.copy_(x), seconds) * 2 * x.numel() * x.element_size()
 
 
 def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list[dict]:
@@ -148,17 +197,22 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
         tune_cpu_runtime()
     torch.manual_seed(0)
     ceiling = matmul_ceiling(seconds)
+    bandwidth = {"cache": stream_bandwidth(CACHE_MB, seconds / 2), "dram": stream_bandwidth(DRAM_MB, seconds / 2)}
     rows = []
     for scenario, n, obs_dim in SIZES:
         update = build(n, obs_dim)
         batch = make_batch(batch_size, n, obs_dim)
-        flops = update_flops(update, batch)
+        cost = update_cost(update, batch)
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         start = time.perf_counter()
-        ups = rate(lambda: update(batch), seconds)
+        ups = rate(functools.partial(update, batch), seconds)
         faults_per_s = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / (time.perf_counter() - start)
-        rows.append(dict(scenario=scenario, agents=n, threads=threads, runtime=runtime, ups=ups, flops=flops,
-                         ceiling=ceiling, faults_per_s=faults_per_s))
+        rows.append({
+            "scenario": scenario, "agents": n, "threads": threads, "runtime": runtime, "ups": ups,
+            "faults_per_s": faults_per_s, "ceiling": ceiling, "bandwidth": bandwidth,
+            "flops": sum(f for f, _ in cost.ops), "bytes": sum(b for _, b in cost.ops),
+            "floors": {where: cost.floors(ceiling, bw) for where, bw in bandwidth.items()},
+        })
     return rows
 
 
@@ -198,6 +252,23 @@ def main() -> None:
               f"| {1e3 / r['ups']:.2f} | {r['faults_per_s']:.0f} | {r['flops'] / 1e6:.0f} "
               f"| {r['ceiling'] / 1e9:.1f} | {floor_ms:.2f} | {floor_ms * r['ups'] / 1e3:.0%} "
               f"| {r['ups'] / MAAC_REFERENCE[r['agents']]:.1f}x |")
+
+    print(f"\nMemory traffic (bytes each op reads and writes, views excluded) against the copy bandwidth of a "
+          f"{CACHE_MB} MB buffer (in cache) and a {DRAM_MB} MB one (from DRAM), same process. Roofline = sum over "
+          "ops of max(FLOPs / ceiling, bytes / bandwidth), a lower bound on the update's time for this "
+          "sequence of ops.\n")
+    print("| scenario | agents | threads | runtime | MB moved/update | copy GB/s cache / DRAM "
+          "| FLOP floor ms | traffic floor ms cache / DRAM | roofline ms cache / DRAM | measured ms "
+          "| measured / roofline DRAM |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        fl = {where: {k: 1e3 * v for k, v in f.items()} for where, f in r["floors"].items()}
+        ms = 1e3 / r["ups"]
+        print(f"| {r['scenario']} | {r['agents']} | {r['threads']} | {r['runtime']} | {r['bytes'] / 1e6:.0f} "
+              f"| {r['bandwidth']['cache'] / 1e9:.1f} / {r['bandwidth']['dram'] / 1e9:.1f} "
+              f"| {fl['dram']['flop']:.1f} | {fl['cache']['traffic']:.1f} / {fl['dram']['traffic']:.1f} "
+              f"| {fl['cache']['roofline']:.1f} / {fl['dram']['roofline']:.1f} | {ms:.1f} "
+              f"| {ms / fl['dram']['roofline']:.2f} |")
 
 
 if __name__ == "__main__":
