@@ -202,6 +202,7 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
     for scenario, n, obs_dim in SIZES:
         update = build(n, obs_dim)
         batch = make_batch(batch_size, n, obs_dim)
+        update(batch)  # counted in steady state: the first step also creates Adam's state
         cost = update_cost(update, batch)
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         start = time.perf_counter()
