@@ -5,7 +5,7 @@ name: damac
 beta: 1.0               # weight of lambda in eq. 1-3; 0 = DAMAC without domain knowledge
 lambda_reading: next    # next: lambda(o_{t+1}) (utility of where the action led) | current: lambda(o_t)
 lambda_in_actor: true   # beta * lambda added to the advantage in the actor loss, as eq. 3 (false: critic only)
-entropy_coeff: 0.0      # entropy bonus of the policy loss (0 in DAMAC)
+entropy_coeff: 0.0      # entropy bonus (0 in DAMAC); 0.01 stops the policy collapse (benchmarks/RESULTS.md)
 gamma: 0.99             # discount
 tau: 0.001              # soft update of target critic and target policy
 lr_actor: 0.001         # Adam
