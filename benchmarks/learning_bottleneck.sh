@@ -3,7 +3,7 @@
 # seed in SEEDS (default "0 1") and beta in BETAS (default "1.0 0.0"), all runs in parallel (one torch
 # thread each).
 # EXTRA: more Hydra overrides for every run; TAG: a label appended to the scenario in the run names
-# (e.g. TAG=-normrew EXTRA="algo.normalise_rewards=true").
+# (e.g. TAG=-normrew EXTRA="algo.normalise_rewards=true"); ENV: the scenario (default bottleneck).
 # Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
 # Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
@@ -13,11 +13,12 @@ SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/learning}"
 EXTRA="${EXTRA:-}"
 TAG="${TAG:-}"
+ENV="${ENV:-bottleneck}"
 mkdir -p "$OUT"
 for seed in $SEEDS; do
   for beta in ${BETAS:-1.0 0.0}; do
-    run="bottleneck${TAG}_beta${beta}_seed${seed}"
-    python -m torchrl_damac.train env=bottleneck experiment=paper algo.beta=$beta seed=$seed \
+    run="${ENV}${TAG}_beta${beta}_seed${seed}"
+    python -m torchrl_damac.train env=$ENV experiment=paper algo.beta=$beta seed=$seed \
       train.episodes=$EPISODES train.checkpoint_every=1000 train.checkpoint_buffer=false \
       train.progress=false logger=none $EXTRA hydra.run.dir="$OUT/$run" > "$OUT/$run.log" 2>&1 &
   done
