@@ -156,10 +156,11 @@ class OpCost(TorchDispatchMode):
         if not func.is_view:
             reads = {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors((args, kwargs))}
             moved = sum(reads.values())
-            mutated = [a.name for a in func._schema.arguments if a.alias_info is not None and a.alias_info.is_write]
-            bound = dict(zip((a.name for a in func._schema.arguments), args)) | kwargs
-            written = {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors([bound.get(m) for m in mutated])}
-            written |= {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors(out)}
+            schema_args = func._schema.arguments
+            bound = dict(zip((a.name for a in schema_args), args)) | kwargs
+            mutated = [bound.get(a.name) for a in schema_args
+                       if a.alias_info is not None and a.alias_info.is_write]
+            written = {t.untyped_storage().data_ptr(): _nbytes(t) for t in _tensors([mutated, out])}
             moved += sum(written.values())
         self.ops.append((flops, moved))
         return out
@@ -197,7 +198,8 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
         tune_cpu_runtime()
     torch.manual_seed(0)
     ceiling = matmul_ceiling(seconds)
-    bandwidth = {"cache": stream_bandwidth(CACHE_MB, seconds / 2), "dram": stream_bandwidth(DRAM_MB, seconds / 2)}
+    bandwidth = {"cache": stream_bandwidth(CACHE_MB, seconds / 2),
+                 "dram": stream_bandwidth(DRAM_MB, seconds / 2)}
     rows = []
     for scenario, n, obs_dim in SIZES:
         update = build(n, obs_dim)
