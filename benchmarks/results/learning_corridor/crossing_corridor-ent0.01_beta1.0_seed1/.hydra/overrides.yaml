@@ -1,0 +1,10 @@
+- env=crossing_corridor
+- experiment=paper
+- algo.beta=1.0
+- seed=1
+- train.episodes=800
+- train.checkpoint_every=1000
+- train.checkpoint_buffer=false
+- train.progress=false
+- logger=none
+- algo.entropy_coeff=0.01
