@@ -16,6 +16,7 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import mannwhitneyu
 
 from torchrl_damac.analysis.metrics import episodes_to_fraction, highest_reward, mean_std
 from torchrl_damac.analysis.plots import plot_curves_over_seeds
@@ -139,11 +140,30 @@ def main(argv=None):
         for (seed, _), (_, r) in zip(runs, data):
             per_seed.append(f"- {scenario} beta={beta} seed {seed}: "
                             + ", ".join(f"{r[a:b].mean():.1f}" for a, b in bins))
-    lines += per_seed
+    lines += per_seed + _beta_tests(train_curves, bins)
     extra = "\n".join(lines)
     print(extra)
     with (out / "summary.md").open("a") as f:
         f.write(extra + "\n")
+
+
+def _beta_tests(train_curves: dict, bins) -> list[str]:
+    """Per bin, a two-sided Mann-Whitney U test of each beta > 0 against beta = 0 of the same scenario,
+    over the per-seed mean training returns (scipy)."""
+    by_scenario = defaultdict(dict)
+    for label, data in train_curves.items():
+        scenario, beta = label.split(" beta=")
+        by_scenario[scenario][float(beta)] = [[r[a:b].mean() for a, b in bins] for _, r in data]
+    lines = []
+    for scenario, betas in by_scenario.items():
+        if 0.0 not in betas:
+            continue
+        for beta in sorted(b for b in betas if b > 0):
+            tests = [mannwhitneyu([seed[k] for seed in betas[beta]], [seed[k] for seed in betas[0.0]],
+                                  alternative="two-sided") for k in range(len(bins))]
+            lines.append(f"- {scenario} beta={beta:g} against beta=0, two-sided Mann-Whitney U (p) per bin: "
+                         + ", ".join(f"{t.statistic:g} ({t.pvalue:.3f})" for t in tests))
+    return ["", "Seeds of beta > 0 against beta = 0 (same bins):", "", *lines] if lines else []
 
 
 def _bins(n: int, count: int = 5):
