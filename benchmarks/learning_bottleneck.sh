@@ -5,6 +5,8 @@
 # EXTRA: more Hydra overrides for every run; TAG: a label appended to the scenario in the run names
 # (e.g. TAG=-normrew EXTRA="algo.normalise_rewards=true"); ENV: the scenario (default bottleneck).
 # Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
+# Restartable: a run whose train.csv holds EPISODES episodes is skipped, one with a checkpoint resumes
+# from it exactly (the checkpoint holds the replay buffer), so a sweep can span sittings.
 # Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,9 +20,21 @@ mkdir -p "$OUT"
 for seed in $SEEDS; do
   for beta in ${BETAS:-1.0 0.0}; do
     run="${ENV}${TAG}_beta${beta}_seed${seed}"
-    python -m torchrl_damac.train env=$ENV experiment=paper algo.beta=$beta seed=$seed \
-      train.episodes=$EPISODES train.checkpoint_every=1000 train.checkpoint_buffer=false \
-      train.progress=false logger=none $EXTRA hydra.run.dir="$OUT/$run" > "$OUT/$run.log" 2>&1 &
+    dir="$OUT/$run"
+    done_episodes=0
+    [ -f "$dir/train.csv" ] && done_episodes=$(( $(wc -l < "$dir/train.csv") - 1 ))
+    if [ "$done_episodes" -ge "$EPISODES" ]; then
+      echo "$run: finished ($done_episodes episodes), skipped"
+      continue
+    fi
+    if [ -f "$dir/checkpoint.pt" ]; then
+      echo "$run: resuming from its checkpoint"
+      args=(resume="$dir" train.episodes=$EPISODES)
+    else
+      args=(env=$ENV experiment=paper algo.beta=$beta seed=$seed train.episodes=$EPISODES
+            train.checkpoint_every=250 train.progress=false logger=none $EXTRA)
+    fi
+    python -m torchrl_damac.train "${args[@]}" hydra.run.dir="$dir" >> "$dir.log" 2>&1 &
   done
 done
 wait

@@ -178,19 +178,28 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
     original_loss = trainer.loss
 
     class Spy(torch.nn.Module):
-        in_keys = original_loss.in_keys
+        """Records what the two loss terms of the update read (the same normalised sample)."""
+
         tensor_keys = original_loss.tensor_keys
 
-        def forward(self, td):
-            seen["reward"] = td.get(("next", "agents", "reward")).clone()
+        def _record(self, td, term):
+            seen.setdefault("reward", []).append(td.get(("next", "agents", "reward")).clone())
             seen["lambda"] = td.get(("next", "agents", "lambda")).clone()
             seen["index"] = td.get("index").clone()
-            return original_loss(td)
+            return getattr(original_loss, term)(td)
+
+        def qvalue_loss(self, td):
+            return self._record(td, "qvalue_loss")
+
+        def actor_loss(self, td):
+            return self._record(td, "actor_loss")
 
     trainer.loss = Spy()
     trainer.update()
     index = seen["index"].numpy()
     expected = (raw[index] - raw.mean(0)) / raw.std(0)
-    np.testing.assert_allclose(seen["reward"].numpy(), expected, rtol=1e-4, atol=1e-5)
+    assert len(seen["reward"]) == 2  # the critic step and the policy step
+    for reward in seen["reward"]:
+        np.testing.assert_allclose(reward.numpy(), expected, rtol=1e-4, atol=1e-5)
     np.testing.assert_array_equal(seen["lambda"].numpy(), stored.get(("next", "agents", "lambda")).numpy()[index])
     assert np.abs(raw - trainer.buffer[:].get(("next", "agents", "reward")).numpy()).max() == 0.0

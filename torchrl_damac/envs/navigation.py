@@ -40,6 +40,10 @@ class NavigationEnv(EnvBase):
         compile_step: wrap the raw physics step in ``torch.compile`` (several times faster; the first
             step compiles for a few seconds). TorchRL's own ``compile=`` (whole ``step_and_maybe_reset``)
             also works on top.
+        separate_spawns: redraw starts until no two agents overlap (default ``True``). With
+            ``False`` starts are independent uniform draws, as in MPE, and 15% of Bottleneck and 40% of
+            Crossing Corridor resets begin with two discs closer than ``2 r``: an unearned collision
+            penalty and a contact impulse at step one.
     """
 
     batch_locked = True
@@ -58,6 +62,7 @@ class NavigationEnv(EnvBase):
         sensor_range: float = 1.0,
         sensor_resolution: float = 0.02,
         compile_step: bool = False,
+        separate_spawns: bool = True,
     ):
         if isinstance(num_envs, bool) or int(num_envs) != num_envs or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
@@ -74,6 +79,7 @@ class NavigationEnv(EnvBase):
             sensor_resolution=sensor_resolution, device=device, dtype=dtype,
         )
         self.dtype = dtype
+        self.separate_spawns = bool(separate_spawns)
         self.n_agents = n = self.scenario.n_agents
         self._raw_step = torch.compile(self.world.step, dynamic=False) if compile_step else self.world.step
         self._make_specs()
@@ -159,7 +165,7 @@ class NavigationEnv(EnvBase):
         if self._restored:  # the first reset after restore() keeps the restored state
             self._restored = False
             return self._output(self._observe(), self.pos)
-        start, goal = self.world.sample_episode(B, self._generator)  # [B, n, 2] each
+        start, goal = self.world.sample_episode(B, self._generator, separate=self.separate_spawns)  # [B, n, 2] each
         fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0).contiguous()  # [6, n, B]
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
@@ -266,7 +272,7 @@ def make_env(
             ``("agents", "lambda")``.
         lambda_kwargs: options of that transform.
         **overrides: :class:`NavigationEnv` options (``dtype``, ``integrator``, ``max_speed``, ``n_rays``,
-            ``compile``, ...) and :class:`Scenario` fields (``n_agents``, ``max_steps``, ``reward``, ...).
+            ``compile_step``, ``separate_spawns``, ...) and :class:`Scenario` fields (``n_agents``, ``max_steps``, ``reward``, ...).
 
     Returns:
         A TorchRL ``EnvBase`` (a ``TransformedEnv`` when ``domain_knowledge`` is set).

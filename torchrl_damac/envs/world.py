@@ -118,15 +118,36 @@ class NavigationWorld:
         point = box[:, :2] + u * (box[:, 2:] - box[:, :2])
         return point.reshape(*route.shape, 2)
 
-    def sample_episode(self, batch: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    def sample_episode(
+        self, batch: int, generator: torch.Generator, *, separate: bool = True, max_rounds: int = 1000
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Draw starts and goals for ``batch`` environments: ``(start, goal)``, each ``[batch, n, 2]``.
 
         Each agent draws a route uniformly, then a box of the route's area with probability
         proportional to its area, then a point uniformly in that box shrunk by the agent radius.
+        With ``separate`` (the default), starts closer than ``2 r`` to a lower-indexed agent's start are
+        redrawn (same route, all environments at once) until no two discs overlap, so no episode
+        begins with a collision penalty and a contact impulse the policy did not cause; more than
+        ``max_rounds`` rounds raise (the spawn areas are too crowded for ``n`` discs).
         """
         n_routes = len(self.scenario.routes)
         route = torch.randint(n_routes, (batch, self.n_agents), generator=generator, device=self.device)
-        return self._sample_in("spawn", route, generator), self._sample_in("goal", route, generator)
+        start = self._sample_in("spawn", route, generator)
+        if separate and self.n_agents > 1:
+            lower = torch.ones(self.n_agents, self.n_agents, dtype=torch.bool, device=self.device).tril(-1)
+            for _ in range(max_rounds):
+                close = torch.cdist(start, start) < 2 * self.radius  # [B, n, n]
+                redraw = (close & lower).any(-1)  # agent i overlaps some j < i: [B, n]
+                if not bool(redraw.any()):
+                    break
+                start = torch.where(redraw.unsqueeze(-1), self._sample_in("spawn", route, generator), start)
+            else:
+                raise RuntimeError(
+                    f"scenario {self.scenario.name!r}: {max_rounds} rounds of redrawing left overlapping "
+                    f"starts; the spawn areas are too small for {self.n_agents} discs of radius "
+                    f"{self.radius} (use separate_spawns=False or larger areas)"
+                )
+        return start, self._sample_in("goal", route, generator)
 
     # -------------------------------------------------------------------- step
     def forces(self, x, y, action):

@@ -31,6 +31,7 @@ def build_env(cfg: RunConfig, num_envs: int, seed: int):
     return make_env(
         cfg.env.name, num_envs=num_envs, device=cfg.device, seed=seed, domain_knowledge=True,
         lambda_kwargs=lambda_kwargs, integrator=cfg.env.integrator, compile_step=cfg.env.compile_step,
+        separate_spawns=cfg.env.separate_spawns,
         **scenario_overrides(cfg),
     )
 

@@ -32,6 +32,7 @@ class EnvConfig:
     n_agents: Optional[int] = None  # None keeps the scenario's (6 / 3)
     integrator: str = "velocity_first"  # velocity_first (original MPE) | position_first (mpe2)
     compile_step: bool = False  # torch.compile the physics step (pays off at many envs)
+    separate_spawns: bool = True  # redraw overlapping starts (false: independent draws, as MPE)
     lambda_resolution: Optional[float] = None  # lambda grid cell side; None = the map's cell
     lambda_connectivity: int = 8  # 4 or 8
     lambda_floor: float = 0.5  # lambda at the largest path cost; 0.5 is Algorithm 2, 0 spreads it over [0, 1]

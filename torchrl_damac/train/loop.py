@@ -38,7 +38,6 @@ TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collis
                  "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 # entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
-_LOSS_KEYS = ("loss_actor", "loss_qvalue", "td_error", "advantage", "entropy")
 
 
 class _CsvTable:
@@ -117,33 +116,56 @@ class Trainer:
         self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
 
     # ------------------------------------------------------------------ updates
-    def _update_cycles_due(self, before: int, after: int) -> int:
-        if len(self.buffer) < self.cfg.train.batch_size:
-            return 0  # MAAC skips (does not defer) cycles before the buffer holds one batch
-        every = self.cfg.train.steps_per_update
-        return after // every - before // every
+    def _update_cycles_due(self, env_steps_before: int, buffer_len_before: int, batch_shape) -> int:
+        """Update cycles a collected batch ``[E, T]`` brings, counted per parallel step as MAAC does.
+
+        After parallel step k (``k = 1..T``) the run has made ``s_k = env_steps_before + k E`` env steps
+        and the buffer holds ``min(buffer_len_before + k E, capacity)`` transitions; a cycle fires for
+        every multiple of ``steps_per_update`` in ``(s_{k-1}, s_k]`` if the buffer then holds one batch.
+        MAAC skips, and does not defer, the cycles before that.
+        """
+        t = self.cfg.train
+        envs, steps = batch_shape[0], batch_shape[-1]
+        k = np.arange(1, steps + 1)
+        after = env_steps_before + k * envs
+        crossed = after // t.steps_per_update - (after - envs) // t.steps_per_update
+        filled = np.minimum(buffer_len_before + k * envs, t.buffer_size) >= t.batch_size
+        return int((crossed * filled).sum())
 
     def update(self) -> dict:
-        """One gradient step on critic and policies from one uniform batch, then the soft target update."""
+        """One gradient step in Algorithm 1's order on one uniform batch.
+
+        The critic steps on eq. 2 first; the policies then step on eq. 3 with the *updated* critic on
+        the same batch (as MAAC's ``update_critic`` -> ``update_policies``); then ``SoftUpdate`` moves
+        both targets. ``DAMACLoss.forward`` computes both terms with the critic before its step, which
+        is a different update (on one batch the actor gradient differed by about a quarter).
+        """
         sample = self.buffer.sample()
         if self.cfg.algo.normalise_rewards:
             mean, std = self.reward_statistics()
             key = self._reward_key()
             reward = sample.get(key)  # [batch, n, 1]
             sample.set(key, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
-        out = self.loss(sample)
-        for opt in self.optimisers.values():
-            opt.zero_grad(set_to_none=True)
-        (out["loss_actor"] + out["loss_qvalue"]).backward()  # the two losses reach disjoint parameters
-        if self.cfg.algo.max_grad_norm is not None:
-            for group in ("actor_network_params", "qvalue_network_params"):
-                torch.nn.utils.clip_grad_norm_(list(getattr(self.loss, group).values(True, True)),
-                                               self.cfg.algo.max_grad_norm)
-        for opt in self.optimisers.values():
-            opt.step()
+        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
+        self._step("critic", loss_qvalue, "qvalue_network_params")
+        loss_actor, actor_meta = self.loss.actor_loss(sample)
+        self._step("actor", loss_actor, "actor_network_params")
         self.target_updater.step()
         self.counters["updates"] += 1
-        return {k: float(out[k].detach()) for k in _LOSS_KEYS if k in out.keys()}
+        return {"loss_actor": float(loss_actor.detach()), "loss_qvalue": float(loss_qvalue.detach()),
+                "td_error": float(critic_meta["td_error"].abs().mean()),
+                "advantage": float(actor_meta["advantage"].mean()),
+                "entropy": float(actor_meta["entropy"].mean())}
+
+    def _step(self, optimiser: str, loss: torch.Tensor, params: str) -> None:
+        """Backpropagate ``loss``, clip the gradient of ``self.loss.<params>`` if asked, step ``optimiser``."""
+        opt = self.optimisers[optimiser]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.cfg.algo.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(list(getattr(self.loss, params).values(True, True)),
+                                           self.cfg.algo.max_grad_norm)
+        opt.step()
 
     def _reward_key(self) -> tuple:
         """The loss's reward key under ``"next"``, where transitions hold r_t."""
@@ -305,11 +327,10 @@ class Trainer:
             while self.counters["episodes"] < t.episodes:
                 with torch.no_grad():
                     batch = next(it)
+                cycles = self._update_cycles_due(self.counters["env_steps"], len(self.buffer), batch.shape)
                 self._store(batch)
-                before = self.counters["env_steps"]
                 self.counters["env_steps"] += batch.numel()
-                losses = [self.update() for _ in range(self._update_cycles_due(before, self.counters["env_steps"])
-                                                      * t.updates_per_cycle)]
+                losses = [self.update() for _ in range(cycles * t.updates_per_cycle)]
                 self.counters["wall_time"] = time.perf_counter() - start
                 rows = self._account(batch, losses)
                 for row in rows:
