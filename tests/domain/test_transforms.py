@@ -43,6 +43,19 @@ def test_check_env_specs(name):
     assert spec.shape == (3, env.scenario.n_agents, 1) and spec.dtype == torch.float32
 
 
+@pytest.mark.parametrize("floor", [0.0, 0.25, 0.5])
+def test_lambda_spec_follows_the_floor(floor):
+    """The spec's lower bound is the floor, and every lambda a rollout writes lies in the spec."""
+    env = make_env("crossing_corridor", num_envs=16, seed=0, domain_knowledge=True, lambda_kwargs={"floor": floor})
+    check_env_specs(env, seed=0)
+    spec = env.observation_spec[LAM]
+    assert float(spec.space.low.min()) == floor and float(spec.space.high.max()) == 1.0
+    lam = env.rollout(40, break_when_any_done=False).get(("next", *LAM))
+    assert spec.is_in(lam[:, 0]) and all(spec.is_in(lam[:, t]) for t in range(lam.shape[1]))
+    if floor < 0.5:
+        assert float(lam.min()) < 0.5  # the case the old fixed [0.5, 1] spec rejected
+
+
 def test_check_env_specs_float64_and_lambda_kwargs():
     env = make_env("bottleneck", num_envs=2, seed=0, dtype=torch.float64, domain_knowledge=True,
                    lambda_kwargs=dict(resolution=0.125, connectivity=4, solver="bfs"))

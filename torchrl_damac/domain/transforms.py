@@ -135,8 +135,8 @@ class AStarLambda(Transform):
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         position = observation_spec[self.position_key]
-        observation_spec[self.out_key] = Bounded(
-            low=0.5, high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype, device=position.device,
+        observation_spec[self.out_key] = Bounded(  # lambda in [floor, 1]: floor at the largest path cost
+            low=float(self.field.floor), high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype, device=position.device,
         )
         return observation_spec
 
