@@ -9,7 +9,7 @@ train:
   batch_size: 1024
   steps_per_update: 100
   updates_per_cycle: 4
-  steps_per_batch: 10
+  steps_per_batch: null    # parallel steps per collector batch; null: the largest divisor of the episode length up to 10
   eval_every: 200
   eval_episodes: 8
   checkpoint_every: 500

@@ -83,7 +83,7 @@ def test_bad_values_fail_before_training(override, message):
 def test_app_end_to_end_writes_every_artifact(tmp_path):
     cfg = to_run_config(compose_cfg(TINY))
     result = run(cfg, tmp_path)
-    for name in ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "checkpoint.pt", "config.yaml"):
+    for name in ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "rollout.gif", "checkpoint.pt", "config.yaml"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert list((tmp_path / "torchrl_logs").rglob("*.csv")), "TorchRL CSVLogger wrote nothing"
     train = read_rows(tmp_path / "train.csv")
@@ -109,7 +109,7 @@ def test_resume_equals_unbroken_run(tmp_path):
 def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     """Kill the app with SIGKILL after its first checkpoint; the resumed run ends as the unbroken one."""
     overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
-    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=none"]
+    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=csv"]
     unbroken = tmp_path / "unbroken"
     run(to_run_config(compose_cfg(overrides)), unbroken)
 
@@ -133,6 +133,11 @@ def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
                     f"hydra.run.dir={tmp_path / 'resume_hydra'}"], check=True, stdout=subprocess.DEVNULL)
     assert read_rows(victim / "train.csv") == read_rows(unbroken / "train.csv")
     assert read_rows(victim / "eval.csv") == read_rows(unbroken / "eval.csv")
+    # the TorchRL logger's files hold every step once, as the unbroken run's do
+    logged = {f.relative_to(victim).as_posix(): [line.split(",")[0] for line in f.read_text().splitlines()]
+              for f in (victim / "torchrl_logs").rglob("*.csv")}
+    assert logged and logged == {f.relative_to(unbroken).as_posix(): [line.split(",")[0] for line in
+                                 f.read_text().splitlines()] for f in (unbroken / "torchrl_logs").rglob("*.csv")}
 
 
 def test_wandb_logger_works_offline(tmp_path, monkeypatch):

@@ -57,27 +57,55 @@ def _draw_walls(ax, scenario: Scenario) -> None:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#3c3c46", edgecolor="none", zorder=3))
 
 
+def _draw_areas(ax, scenario: Scenario) -> None:
+    """Outline every route's spawn area (dashed) and goal area (solid), on top of the counts."""
+    style = dict(facecolor="none", lw=1.0, zorder=4)
+    for route in scenario.routes:
+        for x0, y0, x1, y1 in route.spawn:
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, edgecolor="#2b7bba", ls="--", **style))
+        for x0, y0, x1, y1 in route.goal:
+            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, edgecolor="#2e9e44", ls="-", **style))
+
+
 def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: Sequence[str], path: Path,
-                  bins_per_unit: int = 24) -> Path:
-    """One panel per stage: a 2D histogram of agent positions ``[..., 2]`` over the map with its walls."""
+                  bins_per_unit: int = 24, note: str = "") -> Path:
+    """One panel per stage: a 2D histogram of agent positions ``[..., 2]`` over the map (paper Figs. 3-4).
+
+    Counts share one logarithmic colour scale and colour bar; cells never visited show the floor colour;
+    walls are dark, spawn areas dashed blue, goal areas solid green. ``note`` goes under the title
+    (e.g. that a short run had fewer than three distinct evaluations).
+    """
+    from matplotlib.colors import LogNorm
+    from matplotlib.lines import Line2D
+
     x0, y0, x1, y1 = scenario.bounds
     bins = (max(1, int((x1 - x0) * bins_per_unit)), max(1, int((y1 - y0) * bins_per_unit)))
+    hists = [np.histogram2d(np.asarray(p).reshape(-1, 2)[:, 0], np.asarray(p).reshape(-1, 2)[:, 1], bins=bins,
+                            range=[[x0, x1], [y0, y1]])[0].T for p in positions]
+    vmax = max(1.0, max(float(h.max()) for h in hists))
+    norm = LogNorm(vmin=1.0, vmax=max(vmax, 1.0 + 1e-9))
+    cmap = plt.get_cmap("viridis").with_extremes(bad="#f5f5f0")  # never visited: the floor colour
     width = (x1 - x0) / (y1 - y0)
-    fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 0.5, 3.0), squeeze=False)
-    for ax, pos, label in zip(axes[0], positions, labels):
-        pts = np.asarray(pos).reshape(-1, 2)
-        hist, _, _ = np.histogram2d(pts[:, 0], pts[:, 1], bins=bins, range=[[x0, x1], [y0, y1]])
-        ax.imshow(np.log1p(hist.T), origin="lower", extent=(x0, x1, y0, y1), cmap="magma", zorder=1)
+    fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 1.3, 3.3), squeeze=False)
+    image = None
+    for ax, hist, label in zip(axes[0], hists, labels):
+        image = ax.imshow(np.ma.masked_less(hist, 1.0), origin="lower", extent=(x0, x1, y0, y1), cmap=cmap,
+                          norm=norm, zorder=1, interpolation="nearest")
         _draw_walls(ax, scenario)
+        _draw_areas(ax, scenario)
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(label, fontsize=8)
-    fig.suptitle(f"{scenario.name}: agent positions (log counts)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, pad=0.02).set_label("visits per cell (log scale)", fontsize=7)
+    handles = [Line2D([], [], color="#2b7bba", ls="--", label="spawn area"),
+               Line2D([], [], color="#2e9e44", label="goal area")]
+    axes[0][0].legend(handles=handles, loc="lower left", fontsize=6, framealpha=0.8)
+    title = f"{scenario.name}: agent positions in greedy evaluation episodes"
+    fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=9)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(fig)
     return path
 

@@ -216,6 +216,16 @@ class Scenario:
                 #..GG#
                 ######''', routes=[("S", "G")], n_agents=2, agent_radius=0.075, max_steps=50)
         """
+        fields = {f.name for f in dataclasses.fields(cls)} - {"name", "bounds", "wall_boxes", "routes", "cell_size"}
+        unknown = sorted(set(kwargs) - fields)
+        if unknown:
+            raise ValueError(f"Scenario.from_ascii({name!r}, ...): unknown option(s) {unknown}; allowed are {sorted(fields)}")
+        missing = [k for k in ("n_agents", "agent_radius", "max_steps") if k not in kwargs]
+        if missing:
+            raise ValueError(
+                f"Scenario.from_ascii({name!r}, ...) needs {missing} as keyword arguments "
+                "(e.g. n_agents=2, agent_radius=0.075, max_steps=100)"
+            )
         if isinstance(rows, str):
             rows = [line.strip() for line in rows.strip("\n").splitlines()]
             rows = [line for line in rows if line]

@@ -15,7 +15,10 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["main", "resumed_config", "run", "to_run_config"]
+__all__ = ["main", "resumed_config", "run", "to_run_config", "CONFIG_GROUPS"]
+
+#: the config groups of ``conf/``; a resumed run cannot switch them
+CONFIG_GROUPS = ("env", "algo", "logger", "experiment")
 
 
 def to_run_config(dict_config):
@@ -38,8 +41,39 @@ def make_logger(cfg, run_dir: Path):
     if cfg.logger.backend == "csv":
         return CSVLogger(exp_name=name, log_dir=str(run_dir / "torchrl_logs"))
     if cfg.logger.backend == "wandb":
-        return WandbLogger(exp_name=name, offline=cfg.logger.offline, save_dir=str(run_dir), project=cfg.logger.project)
+        id_file = run_dir / "wandb_id.txt"  # one wandb run per run directory, continued on resume
+        if not id_file.exists():
+            import uuid
+
+            id_file.write_text(uuid.uuid4().hex[:12])
+        return WandbLogger(exp_name=name, offline=cfg.logger.offline, save_dir=str(run_dir),
+                           project=cfg.logger.project, id=id_file.read_text().strip())
     return None
+
+
+def checkpoint_episodes(resume) -> int:
+    """Episodes the checkpoint at ``resume`` (a run directory or the file) has trained, read lazily."""
+    import torch
+
+    path = Path(resume)
+    path = path / "checkpoint.pt" if path.is_dir() else path
+    if not path.exists():
+        raise ValueError(f"resume={str(resume)!r}: no checkpoint.pt there yet; the run has not reached its "
+                         "first checkpoint (train.checkpoint_every), start it again instead")
+    state = torch.load(path, mmap=True, weights_only=False, map_location="cpu")
+    return int(state["counters"]["episodes"])
+
+
+def finished_message(cfg):
+    """For a resume whose checkpoint already holds ``train.episodes`` episodes: what to do instead."""
+    if not cfg.resume:
+        return None
+    done = checkpoint_episodes(cfg.resume)
+    if done < cfg.train.episodes:
+        return None
+    run_dir = Path(cfg.resume) if Path(cfg.resume).is_dir() else Path(cfg.resume).parent
+    return (f"the run at {run_dir} is finished ({done} episodes, train.episodes={cfg.train.episodes}); "
+            f"to train it further: damac-train resume={run_dir} train.episodes={2 * done}")
 
 
 def run(cfg, run_dir) -> dict:
@@ -54,6 +88,10 @@ def run(cfg, run_dir) -> dict:
     if cfg.resume:
         resumed = Path(cfg.resume)
         run_dir = resumed if resumed.is_dir() else resumed.parent
+        finished = finished_message(cfg)
+        if finished:
+            print(f"damac-train: {finished}", file=sys.stderr)
+            return {}
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(OmegaConf.structured(cfg), run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
     logger = make_logger(cfg, run_dir)
@@ -79,12 +117,22 @@ def resumed_config(resume: str, overrides=()):
     from omegaconf import OmegaConf
 
     path = Path(resume)
+    if not path.exists():
+        raise ValueError(f"resume={resume!r}: no such run directory or checkpoint file")
     run_dir = path if path.is_dir() else path.parent
     saved = run_dir / "config.yaml"
     if not saved.exists():
-        raise ValueError(f"resume={resume!r}: {saved} does not exist; point resume at a run directory of damac-train")
+        raise ValueError(f"resume={resume!r}: {run_dir} holds no config.yaml, so it is not a run directory of "
+                         "damac-train")
+    for override in overrides:
+        key = override.lstrip("+~").split("=", 1)[0]
+        if key in CONFIG_GROUPS:
+            raise ValueError(
+                f"resume={resume!r}: {override!r} selects another {key} config; a resumed run keeps its "
+                f"configuration (single keys may change, e.g. train.episodes=...); start a new run instead"
+            )
     cfg = OmegaConf.load(saved)
-    extra = [o.lstrip("+") for o in overrides if not o.startswith(("resume=", "hydra.", "hydra/", "experiment="))]
+    extra = [o.lstrip("+") for o in overrides if not o.startswith(("resume=", "hydra.", "hydra/"))]
     cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
     cfg.resume = str(resume)
     return to_run_config(cfg)
@@ -92,16 +140,80 @@ def resumed_config(resume: str, overrides=()):
 
 def _hydra_entry(dict_config) -> None:
     from hydra.core.hydra_config import HydraConfig
+    from omegaconf.errors import OmegaConfBaseException
 
+    hydra_cfg = HydraConfig.get()
     try:
         if dict_config.get("resume"):
-            cfg = resumed_config(dict_config.resume, HydraConfig.get().overrides.task)
+            cfg = resumed_config(dict_config.resume, hydra_cfg.overrides.task)
         else:
             cfg = to_run_config(dict_config)
-    except ValueError as err:
-        print(f"damac-train: {err}", file=sys.stderr)
+        finished = finished_message(cfg)
+    except (ValueError, OmegaConfBaseException) as err:
+        _remove_if_only_hydras(Path(hydra_cfg.runtime.output_dir), hydra_cfg.job.name)
+        message = str(err).splitlines()[0] if isinstance(err, OmegaConfBaseException) else str(err)
+        print(f"damac-train: {message}", file=sys.stderr)
         sys.exit(2)
-    run(cfg, HydraConfig.get().runtime.output_dir)
+    if finished:  # nothing to train: leave no new directory behind
+        _remove_if_only_hydras(Path(hydra_cfg.runtime.output_dir), hydra_cfg.job.name)
+        print(f"damac-train: {finished}", file=sys.stderr)
+        return
+    run(cfg, hydra_cfg.runtime.output_dir)
+
+
+def _remove_if_only_hydras(output_dir: Path, job_name: str) -> None:
+    """Remove the run directory Hydra made for a run that failed validation, if it holds only Hydra's
+    own files (``.hydra/`` and the job log): a bad value leaves nothing behind, and nothing else is
+    ever removed."""
+    import shutil
+
+    if not output_dir.is_dir():
+        return
+    if {p.name for p in output_dir.iterdir()} <= {".hydra", f"{job_name}.log"}:
+        shutil.rmtree(output_dir)
+        cwd = Path.cwd().resolve()
+        for parent in output_dir.resolve().parents:  # outputs/<env>/<algo>/seed<k>/ left empty by Hydra
+            if parent == cwd or cwd not in parent.parents or any(parent.iterdir()):
+                break
+            parent.rmdir()
+
+
+def check_overrides(overrides) -> None:
+    """Raise ``ValueError`` for a command-line key the config does not have, or a group option that
+    does not exist, naming what is allowed (Hydra's own message spans several lines)."""
+    import dataclasses
+    from importlib import resources
+
+    from .config import RunConfig
+
+    for override in overrides:
+        if override.startswith("-") or "=" not in override:
+            continue
+        key, value = override.split("=", 1)
+        key = key.lstrip("+~")
+        if key.startswith("hydra"):
+            continue
+        if key in CONFIG_GROUPS:
+            known = sorted(f.name[:-5] for f in resources.files("torchrl_damac.conf").joinpath(key).iterdir()
+                           if f.name.endswith(".yaml"))
+            for option in value.split(","):
+                if "(" not in option and option.strip() not in known:
+                    raise ValueError(f"{key}={option.strip()} is not allowed: known {key} configs are {known}")
+            continue
+        node = RunConfig
+        for depth, part in enumerate(key.split(".")):
+            fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
+            if part not in fields:
+                where = ".".join(key.split(".")[:depth]) or "the top level"
+                raise ValueError(f"config key {key} does not exist; {where} has {sorted(fields)}")
+            node = fields[part].type if isinstance(fields[part].type, type) else _resolve_type(node, part)
+
+
+def _resolve_type(dataclass_type, name):
+    """The class of a dataclass field whose annotation is a string (``from __future__ import annotations``)."""
+    import typing
+
+    return typing.get_type_hints(dataclass_type).get(name)
 
 
 def main() -> None:
@@ -110,6 +222,11 @@ def main() -> None:
 
     from .config import register_configs
 
+    try:
+        check_overrides(sys.argv[1:])
+    except ValueError as err:
+        print(f"damac-train: {err}", file=sys.stderr)
+        sys.exit(2)
     register_configs()
     hydra.main(version_base="1.3", config_path="pkg://torchrl_damac.conf", config_name="config")(_hydra_entry)()
 

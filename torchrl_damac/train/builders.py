@@ -1,16 +1,18 @@
 """Build the run's TorchRL objects from a :class:`RunConfig`: envs, networks, loss, optimisers, buffer."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import torch
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 from torchrl.objectives import SoftUpdate
 
-from ..envs import make_env
+from ..envs import Scenario, get_scenario, make_env
 from ..modules import make_actor, make_critic
 from ..objectives import DAMACLoss
-from .config import RunConfig
+from .config import CUSTOM, RunConfig
 
-__all__ = ["build_env", "build_loss", "build_optimisers", "build_buffer", "scenario_overrides"]
+__all__ = ["build_env", "build_loss", "build_optimisers", "build_buffer", "build_scenario", "scenario_overrides"]
 
 
 def scenario_overrides(cfg: RunConfig) -> dict:
@@ -23,16 +25,51 @@ def scenario_overrides(cfg: RunConfig) -> dict:
     return over
 
 
+def build_scenario(cfg: RunConfig) -> Scenario:
+    """The config's :class:`Scenario`: a registered one with ``env.*`` overrides, or ``env=custom``'s map file.
+
+    Raises:
+        ValueError: naming the config key, for a missing or unreadable map file, routes that are
+            missing or name an area the map lacks, a custom map without ``env.n_agents`` or
+            ``env.max_steps``, or a bad map (unknown character, unequal rows).
+    """
+    e = cfg.env
+    over = scenario_overrides(cfg)
+    if e.agent_radius is not None:
+        over["agent_radius"] = e.agent_radius
+    if e.name != CUSTOM:
+        return get_scenario(e.name, **over)
+    if e.map_file is None:
+        raise ValueError(f"config env.map_file=None is not allowed with env={CUSTOM}: give the path of an ASCII map "
+                         "('#' wall, '.' free, letters name areas), e.g. env.map_file=docs/maps/two_doors.txt")
+    path = Path(e.map_file).expanduser()
+    if not path.is_file():
+        raise ValueError(f"config env.map_file={e.map_file!r} is not allowed: no such file (from {Path.cwd()})")
+    for key in ("n_agents", "max_steps"):
+        if getattr(e, key) is None:
+            raise ValueError(f"config env.{key} is required with env={CUSTOM} (a map file has no default), "
+                             f"e.g. env.{key}={dict(n_agents=2, max_steps=100)[key]}")
+    routes = e.routes or []
+    if not routes or any(len(r) != 2 or not all(isinstance(c, str) and len(c) == 1 for c in r) for r in routes):
+        raise ValueError(f"config env.routes={e.routes!r} is not allowed: give [spawn letter, goal letter] pairs "
+                         "of the map's areas, e.g. env.routes='[[S,G]]'")
+    over.setdefault("agent_radius", 0.075)
+    try:
+        return Scenario.from_ascii(path.stem, path.read_text(), routes=[tuple(r) for r in routes],
+                                   cell_size=e.cell_size, **over)
+    except ValueError as err:
+        raise ValueError(f"config env.map_file={e.map_file!r}: {err}") from None
+
+
 def build_env(cfg: RunConfig, num_envs: int, seed: int):
     """The batched scenario env with the lambda transform (always on: beta = 0 still logs lambda)."""
     lambda_kwargs = {"connectivity": cfg.env.lambda_connectivity, "floor": cfg.env.lambda_floor}
     if cfg.env.lambda_resolution is not None:
         lambda_kwargs["resolution"] = cfg.env.lambda_resolution
     return make_env(
-        cfg.env.name, num_envs=num_envs, device=cfg.device, seed=seed, domain_knowledge=True,
+        build_scenario(cfg), num_envs=num_envs, device=cfg.device, seed=seed, domain_knowledge=True,
         lambda_kwargs=lambda_kwargs, integrator=cfg.env.integrator, compile_step=cfg.env.compile_step,
         separate_spawns=cfg.env.separate_spawns,
-        **scenario_overrides(cfg),
     )
 
 

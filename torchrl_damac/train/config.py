@@ -12,7 +12,7 @@ Everything below ``train/`` takes these dataclasses, so a run can be configured 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import List, Optional
 
 import torch
 
@@ -20,13 +20,15 @@ __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig"
 
 #: algorithms this version of the app can train
 ALGORITHMS = ("damac",)
+#: ``env.name`` of a scenario read from ``env.map_file``
+CUSTOM = "custom"
 
 
 @dataclass
 class EnvConfig:
     """Scenario and environment options."""
 
-    name: str = "bottleneck"  # registered scenario: bottleneck | crossing_corridor
+    name: str = "bottleneck"  # bottleneck | crossing_corridor | open_room | custom (an ASCII map file)
     num_envs: int = 8  # parallel rollouts (the paper: 8)
     max_steps: Optional[int] = None  # episode length; None keeps the scenario's (400 / 200)
     n_agents: Optional[int] = None  # None keeps the scenario's (6 / 3)
@@ -36,6 +38,12 @@ class EnvConfig:
     lambda_resolution: Optional[float] = None  # lambda grid cell side; None = the map's cell
     lambda_connectivity: int = 8  # 4 or 8
     lambda_floor: float = 0.5  # lambda at the largest path cost; 0.5 is Algorithm 2, 0 spreads it over [0, 1]
+    # env=custom: an ASCII map file ('#' wall, '.' free, letters name areas), its routes as
+    # [spawn letter, goal letter] pairs, the disc radius and the map's cell side (world units)
+    map_file: Optional[str] = None
+    routes: Optional[List[List[str]]] = None
+    agent_radius: Optional[float] = None  # None keeps the scenario's (0.075; custom maps too)
+    cell_size: float = 0.25
 
 
 @dataclass
@@ -69,7 +77,9 @@ class TrainConfig:
     batch_size: int = 1024
     steps_per_update: int = 100  # env steps, counted across rollouts, between update cycles
     updates_per_cycle: int = 4  # gradient steps per cycle (critic and policies, then targets)
-    steps_per_batch: int = 10  # parallel steps per collector batch; must divide the episode length
+    # parallel steps per collector batch; must divide the episode length. None: the largest divisor
+    # of the episode length up to 10 (10 for 200 and 400 steps, 5 for open_room's 25)
+    steps_per_batch: Optional[int] = None
     eval_every: int = 200  # episodes between evaluations (0: only at the end)
     eval_episodes: int = 8  # greedy episodes per evaluation, on fixed seeds
     eval_seed: int = 12345
@@ -107,8 +117,14 @@ class RunConfig:
             raise ValueError(f"config {key}={value!r} is not allowed: {allowed}")
 
         e, a, t, lg = self.env, self.algo, self.train, self.logger
-        if e.name not in SCENARIOS:
-            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)}")
+        if e.name != CUSTOM and e.name not in SCENARIOS:
+            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)}, or {CUSTOM} with env.map_file")
+        if e.name != CUSTOM:
+            for key in ("map_file", "routes"):
+                if getattr(e, key) is not None:
+                    bad(f"env.{key}", getattr(e, key), f"only read with env={CUSTOM} (an ASCII map of your own)")
+        if e.agent_radius is not None and not e.agent_radius > 0:
+            bad("env.agent_radius", e.agent_radius, "must be > 0 or null")
         if e.num_envs < 1:
             bad("env.num_envs", e.num_envs, "must be >= 1")
         if e.max_steps is not None and e.max_steps < 1:
@@ -140,9 +156,11 @@ class RunConfig:
             bad("train.batch_size", t.batch_size, "must be >= 1")
         if t.batch_size > t.buffer_size:
             bad("train.batch_size", t.batch_size, f"must not exceed train.buffer_size={t.buffer_size}")
-        for key in ("steps_per_update", "updates_per_cycle", "steps_per_batch", "eval_episodes", "threads"):
+        for key in ("steps_per_update", "updates_per_cycle", "eval_episodes", "threads"):
             if getattr(t, key) < 1:
                 bad(f"train.{key}", getattr(t, key), "must be >= 1")
+        if t.steps_per_batch is not None and t.steps_per_batch < 1:
+            bad("train.steps_per_batch", t.steps_per_batch, "must be >= 1 or null")
         for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):
             if getattr(t, key) < 0:
                 bad(f"train.{key}", getattr(t, key), "must be >= 0")
@@ -159,7 +177,32 @@ class RunConfig:
             bad("device", self.device, "cpu, cuda[:k] or mps")
         if device.type == "mps" and not torch.backends.mps.is_available():
             bad("device", self.device, "MPS is not available here; use device=cpu")
+        self._validate_scenario()
         return self
+
+    def _validate_scenario(self) -> None:
+        """Build the scenario and its lambda field once: a bad map, area letter, unreachable goal or
+        batch length fails here, before anything is written."""
+        from ..domain import LambdaField
+        from .builders import build_scenario
+
+        scenario = build_scenario(self)
+        LambdaField(scenario, self.env.lambda_resolution, self.env.lambda_connectivity,
+                    floor=self.env.lambda_floor)  # raises on a blocked or unreachable goal
+        steps = self.train.steps_per_batch
+        if steps is not None and scenario.max_steps % steps:
+            divisors = [d for d in range(1, min(scenario.max_steps, 50) + 1) if scenario.max_steps % d == 0]
+            raise ValueError(
+                f"config train.steps_per_batch={steps} is not allowed: it must divide the episode length "
+                f"{scenario.max_steps} (so that episodes end on batch ends); divisors are {divisors}, "
+                "or null for the largest up to 10"
+            )
+
+    def steps_per_batch(self, max_steps: int) -> int:
+        """``train.steps_per_batch``, or the largest divisor of ``max_steps`` up to 10 when it is null."""
+        if self.train.steps_per_batch is not None:
+            return self.train.steps_per_batch
+        return max(d for d in range(1, min(max_steps, 10) + 1) if max_steps % d == 0)
 
 
 def register_configs() -> None:

@@ -13,7 +13,6 @@ weights, targets, optimisers, the replay buffer, the env state and every RNG str
 """
 from __future__ import annotations
 
-import csv
 import dataclasses
 import os
 import time
@@ -28,9 +27,11 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from ..analysis.episodes import step_quantities
 from ..analysis.plots import plot_heatmaps, plot_reward_curve
+from ..analysis.video import episode_frames, write_gif
 from ..runtime import tune_cpu_runtime
 from .builders import build_buffer, build_env, build_loss, build_optimisers
 from .config import RunConfig
+from .tables import CsvTable, rewind_logger
 
 __all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
@@ -38,40 +39,6 @@ TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collis
                  "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 # entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
-
-
-class _CsvTable:
-    """Append-only CSV with a header; ``truncate_after(episode)`` drops rows a resumed run will redo."""
-
-    def __init__(self, path: Path, columns):
-        self.path, self.columns = Path(path), tuple(columns)
-        if not self.path.exists():
-            with self.path.open("w", newline="") as f:
-                csv.writer(f).writerow(self.columns)
-
-    def append(self, row: dict) -> None:
-        with self.path.open("a", newline="") as f:
-            csv.writer(f).writerow([_fmt(row.get(c, "")) for c in self.columns])
-
-    def read(self) -> dict[str, np.ndarray]:
-        with self.path.open() as f:
-            rows = list(csv.DictReader(f))
-        return {c: np.array([float(r[c]) if r[c] != "" else np.nan for r in rows]) for c in self.columns}
-
-    def truncate_after(self, episode: int) -> None:
-        with self.path.open() as f:
-            rows = list(csv.reader(f))
-        keep = [rows[0]] + [r for r in rows[1:] if int(float(r[0])) <= episode]
-        tmp = self.path.with_suffix(".tmp")
-        with tmp.open("w", newline="") as f:
-            csv.writer(f).writerows(keep)
-        os.replace(tmp, self.path)
-
-
-def _fmt(value):
-    if isinstance(value, float):
-        return repr(value)
-    return value
 
 
 class Trainer:
@@ -96,11 +63,7 @@ class Trainer:
         self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
         self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
         self.scenario = self.env.base_env.scenario
-        if self.scenario.max_steps % t.steps_per_batch:
-            raise ValueError(
-                f"config train.steps_per_batch={t.steps_per_batch} must divide the episode length "
-                f"{self.scenario.max_steps} (so that checkpoints and episode ends fall on batch ends)"
-            )
+        self.steps_per_batch = cfg.steps_per_batch(self.scenario.max_steps)  # validated to divide it
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
         self.loss = build_loss(cfg, self.scenario.n_agents, spec.shape[-1], n_actions)
@@ -110,10 +73,11 @@ class Trainer:
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
         self._accum = None  # per-env sums over the running episodes
         self._last_losses = {}
-        self.train_table = _CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
-        self.eval_table = _CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
+        self.train_table = CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
+        self.eval_table = CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
         self._stored_keys = None
         self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
+        self._logger_skip_through = -1  # episodes the logger already holds (set on resume)
 
     # ------------------------------------------------------------------ updates
     def _update_cycles_due(self, env_steps_before: int, buffer_len_before: int, batch_shape) -> int:
@@ -273,6 +237,10 @@ class Trainer:
         os.replace(tmp, path)
         return path
 
+    def load_policy(self, path) -> None:
+        """Only the networks (and targets) of a checkpoint: for figures and evaluation, not to continue."""
+        self.loss.load_state_dict(torch.load(path, mmap=True, weights_only=False, map_location="cpu")["loss"])
+
     def load_checkpoint(self, path) -> None:
         """Restore a :meth:`save_checkpoint`; drops metric rows logged after it."""
         path = Path(path)
@@ -294,13 +262,15 @@ class Trainer:
             self.buffer._writer.load_state_dict(state["buffer"]["writer"])
         self._resume_rng = state["torch_rng"]
         episode = self.counters["episodes"]
+        logged_through = max(self.train_table.last_episode(), self.eval_table.last_episode())
         self.train_table.truncate_after(episode)
         self.eval_table.truncate_after(episode)
+        self._logger_skip_through = rewind_logger(self.logger, episode, logged_through)
 
     # --------------------------------------------------------------------- run
     def _log(self, prefix: str, row: dict) -> None:
-        if self.logger is None:
-            return
+        if self.logger is None or row["episode"] <= self._logger_skip_through:
+            return  # the logger holds this episode from before a resume (see rewind_logger)
         for k, v in row.items():
             if k != "episode" and isinstance(v, (int, float)):
                 self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
@@ -310,7 +280,7 @@ class Trainer:
         cfg, t = self.cfg, self.cfg.train
         E = cfg.env.num_envs
         collector = Collector(
-            self.env, self.actor, frames_per_batch=E * t.steps_per_batch, total_frames=-1,
+            self.env, self.actor, frames_per_batch=E * self.steps_per_batch, total_frames=-1,
             exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
         )
         if getattr(self, "_resume_rng", None) is not None:
@@ -320,8 +290,8 @@ class Trainer:
         start = time.perf_counter() - self.counters["wall_time"]
         if self.counters["episodes"] == 0:  # the untrained policy: the curve's start and heatmap (a)
             last_eval = self.evaluate()
+            self._log("eval", last_eval)  # the logger first: it never lacks a row the tables hold
             self.eval_table.append(last_eval)
-            self._log("eval", last_eval)
         it = iter(collector)
         try:
             while self.counters["episodes"] < t.episodes:
@@ -334,8 +304,8 @@ class Trainer:
                 self.counters["wall_time"] = time.perf_counter() - start
                 rows = self._account(batch, losses)
                 for row in rows:
-                    self.train_table.append(row)
                     self._log("train", row)
+                    self.train_table.append(row)
                 if not rows:
                     continue
                 episodes = self.counters["episodes"]
@@ -347,8 +317,8 @@ class Trainer:
                 finished = episodes >= t.episodes
                 if finished or (t.eval_every and episodes >= next_eval):
                     last_eval = self.evaluate()
-                    self.eval_table.append(last_eval)
                     self._log("eval", last_eval)
+                    self.eval_table.append(last_eval)
                     next_eval = self._next_multiple(t.eval_every)
                 if finished or (t.checkpoint_every and episodes >= next_ckpt):
                     self.save_checkpoint()
@@ -365,15 +335,43 @@ class Trainer:
         return (self.counters["episodes"] // every + 1) * every
 
     def write_figures(self) -> None:
-        """The reward curve and the early / middle / late heatmaps from what the run has logged."""
+        """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy)."""
         title = f"DAMAC on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={self.cfg.seed}"
         plot_reward_curve(self.train_table.read(), self.eval_table.read(), self.run_dir / "reward_curve.png", title)
         files = sorted((self.run_dir / "trajectories").glob("eval_*.npy"))
         if files:
-            picks = [files[0], files[len(files) // 2], files[-1]]
-            labels = [f"{stage}: after {int(f.stem.split('_')[1])} episodes" for stage, f in
-                      zip(("(a) early", "(b) middle", "(c) late"), picks)]
-            plot_heatmaps(self.scenario, [np.load(f) for f in picks], labels, self.run_dir / "heatmaps.png")
+            stages = _distinct_stages(len(files))
+            note = "" if len(stages) == 3 else (
+                f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
+            labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
+            plot_heatmaps(self.scenario, [np.load(files[k]) for _, k in stages], labels,
+                          self.run_dir / "heatmaps.png", note=note)
+        self.write_rollout_gif()
+
+    @torch.no_grad()
+    def write_rollout_gif(self, path=None, frames: int = 100) -> Path:
+        """``rollout.gif``: the first greedy evaluation episode of the current policy, about ``frames`` frames."""
+        env, steps = self.eval_env, self.scenario.max_steps
+        env.set_seed(self.cfg.train.eval_seed)
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            data = env.rollout(steps, self.actor, break_when_any_done=False)
+        first = data[0]  # [T] of the first evaluation env
+        positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
+        goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
+        images = episode_frames(self.scenario, positions.cpu().numpy(), goals.cpu().numpy(),
+                                every=max(1, steps // frames))
+        return write_gif(images, path or self.run_dir / "rollout.gif")
+
+
+def _distinct_stages(n_evaluations: int) -> list[tuple[str, int]]:
+    """Which evaluations the heatmaps show: first, middle and last, each once."""
+    picks = {"(a) early": 0, "(b) middle": n_evaluations // 2, "(c) late": n_evaluations - 1}
+    stages, seen = [], set()
+    for stage, k in picks.items():
+        if k not in seen:
+            seen.add(k)
+            stages.append((stage, k))
+    return stages
 
 
 def _progress(enabled: bool, total: int, initial: int, desc: str):
