@@ -1,5 +1,7 @@
-"""Actor and critic networks of DAMAC (decentralised actor, counterfactual critic)."""
+"""Actor and critic networks: the decentralised actor, the counterfactual critic and MAAC's attention critic."""
 from .actor import make_actor
+from .attention_critic import AttentionCritic, make_attention_critic
 from .critic import CounterfactualCritic, counterfactual_inputs, make_critic
 
-__all__ = ["CounterfactualCritic", "counterfactual_inputs", "make_actor", "make_critic"]
+__all__ = ["AttentionCritic", "CounterfactualCritic", "counterfactual_inputs", "make_actor",
+           "make_attention_critic", "make_critic"]

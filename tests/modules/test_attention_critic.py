@@ -1,0 +1,128 @@
+"""MAAC's attention critic against a plain per-agent, per-pair re-computation, its symmetry and its
+contract (DAMACLoss on top of it: tests/objectives/test_damac_attention.py)."""
+from __future__ import annotations
+
+import copy
+import math
+
+import pytest
+import torch
+
+from torchrl_damac.modules import AttentionCritic
+
+N, O, A, H, HEADS = 4, 6, 5, 16, 4
+
+
+def inputs(B=7, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g)
+
+
+def plain_attention_critic(critic: AttentionCritic, obs, act):
+    """MAAC's critic written out agent by agent and pair by pair with python loops and ``@``."""
+    leaky = torch.nn.functional.leaky_relu
+    B = obs.shape[0]
+    d = H // HEADS
+    one_hot = torch.nn.functional.one_hot(act, A).float()
+    enc = [leaky(torch.cat((obs[:, j], one_hot[:, j]), -1) @ critic.state_action_encoder.weight[j]
+                 + critic.state_action_encoder.bias[j]) for j in range(N)]
+    own = [leaky(obs[:, i] @ critic.state_encoder.weight[i] + critic.state_encoder.bias[i]) for i in range(N)]
+    values = torch.zeros(B, N, A)
+    logits = torch.zeros(B, N, HEADS, N)
+    for i in range(N):
+        heads_out = []
+        for h in range(HEADS):
+            rows = slice(h * d, (h + 1) * d)
+            q = own[i] @ critic.query.weight[rows].T  # [B, d]
+            others = [j for j in range(N) if j != i]
+            k = torch.stack([enc[j] @ critic.key.weight[rows].T for j in others], 1)  # [B, n-1, d]
+            v = torch.stack([leaky(enc[j] @ critic.value.weight[rows].T + critic.value.bias[rows]) for j in others], 1)
+            lg = (k @ q.unsqueeze(-1)).squeeze(-1) / math.sqrt(d)  # [B, n-1]
+            for col, j in enumerate(others):
+                logits[:, i, h, j] = lg[:, col]
+            heads_out.append((torch.softmax(lg, -1).unsqueeze(-1) * v).sum(1))
+        x = torch.cat([own[i], *heads_out], -1)
+        hidden = leaky(x @ critic.head_hidden.weight[i] + critic.head_hidden.bias[i])
+        values[:, i] = hidden @ critic.head_out.weight[i] + critic.head_out.bias[i]
+    return values, logits
+
+
+def test_matches_the_plain_recomputation():
+    torch.manual_seed(0)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    obs, act = inputs()
+    values, logits = critic(obs, act)
+    assert values.shape == (7, N, A) and logits.shape == (7, N, HEADS, N)
+    want_values, want_logits = plain_attention_critic(critic, obs, act)
+    torch.testing.assert_close(values, want_values, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(logits, want_logits, rtol=1e-5, atol=1e-6)
+
+
+def test_own_action_is_not_an_input():
+    torch.manual_seed(1)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    obs, act = inputs()
+    values, _ = critic(obs, act)
+    for i in range(N):
+        changed = act.clone()
+        changed[:, i] = (changed[:, i] + 1) % A
+        other_values, _ = critic(obs, changed)
+        torch.testing.assert_close(other_values[:, i], values[:, i])  # row i ignores u_i
+        assert not torch.allclose(other_values[:, (i + 1) % N], values[:, (i + 1) % N])  # the others see it
+
+
+def _permuted(critic: AttentionCritic, perm: torch.Tensor) -> AttentionCritic:
+    """The same critic with its per-agent parameter sets reordered: new agent k is old agent perm[k]."""
+    twin = copy.deepcopy(critic)
+    with torch.no_grad():
+        for layer in (twin.state_action_encoder, twin.state_encoder, twin.head_hidden, twin.head_out):
+            layer.weight.copy_(layer.weight[perm])
+            layer.bias.copy_(layer.bias[perm])
+    return twin
+
+
+@pytest.mark.parametrize("perm", [[0, 2, 3, 1], [3, 1, 2, 0], [1, 0, 3, 2]])
+def test_equivariant_to_permuting_agents(perm):
+    """Relabelling agents (inputs with their parameter sets) relabels the outputs; in particular an
+    agent's values do not depend on the order of the others."""
+    torch.manual_seed(2)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    obs, act = inputs()
+    perm = torch.tensor(perm)
+    values, logits = critic(obs, act)
+    p_values, p_logits = _permuted(critic, perm)(obs[:, perm], act[:, perm])
+    torch.testing.assert_close(p_values, values[:, perm], rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(p_logits, logits[:, perm][..., perm], rtol=1e-5, atol=1e-6)
+
+
+def test_input_norm_is_batchnorm_in_train_mode():
+    torch.manual_seed(3)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS, input_norm=True)
+    obs, act = inputs(B=64)
+    values, _ = critic(obs, act)
+    bn = torch.nn.BatchNorm1d(N * O, affine=False).train()
+    plain = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    plain.load_state_dict(critic.state_dict())
+    sa = torch.cat((obs, torch.nn.functional.one_hot(act, A).float()), -1)
+    bn_sa = torch.nn.BatchNorm1d(N * (O + A), affine=False).train()
+    normed_sa = bn_sa(sa.reshape(64, -1)).reshape(64, N, O + A)
+    normed_obs = bn(obs.reshape(64, -1)).reshape(64, N, O)
+    # the plain critic on pre-normalised inputs: pass the normalised observation and patch the one-hot part
+    enc = torch.nn.functional.leaky_relu(plain.state_action_encoder(normed_sa))
+    own = torch.nn.functional.leaky_relu(plain.state_encoder(normed_obs))
+    q, k = plain._split_heads(plain.query(own)), plain._split_heads(plain.key(enc))
+    v = plain._split_heads(torch.nn.functional.leaky_relu(plain.value(enc)))
+    lg = (q @ k.transpose(-1, -2) / math.sqrt(H // HEADS)).masked_fill(torch.eye(N, dtype=torch.bool), -math.inf)
+    x = (torch.softmax(lg, -1) @ v).transpose(-3, -2).reshape(64, N, H)
+    want = plain.head_out(torch.nn.functional.leaky_relu(plain.head_hidden(torch.cat((own, x), -1))))
+    torch.testing.assert_close(values, want, rtol=1e-4, atol=1e-5)
+
+
+def test_bad_arguments_are_named():
+    with pytest.raises(ValueError, match="n_agents must be >= 2"):
+        AttentionCritic(1, O)
+    with pytest.raises(ValueError, match="num_cells=10 must be divisible by heads=4"):
+        AttentionCritic(N, O, num_cells=10)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    with pytest.raises(ValueError, match=r"action must have shape \[7, 4\]"):
+        critic(torch.randn(7, N, O), torch.zeros(7, N - 1, dtype=torch.long))
