@@ -42,13 +42,10 @@ def read_train(run: Path, until: float = float("inf")):
 
 
 def write_run_figures(run: Path) -> None:
-    """The reward curve and heatmaps of a run directory, as the Trainer draws them at a run's end."""
-    from omegaconf import OmegaConf
+    """The reward curve, heatmaps and GIF of a run directory, as the Trainer draws them at a run's end."""
+    from torchrl_damac.train.figures import redraw
 
-    from torchrl_damac.train import Trainer
-    from torchrl_damac.train.app import to_run_config
-
-    Trainer(to_run_config(OmegaConf.load(run / "config.yaml")), run).write_figures()
+    redraw(run)
     print(f"figures of the stopped run {run.name} written")
 
 

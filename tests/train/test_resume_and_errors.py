@@ -100,6 +100,7 @@ def _app(tmp_path, *overrides):
     ("train.no_such_key=1", "damac-train: config key train.no_such_key does not exist; train has"),
     ("env=maze", "damac-train: env=maze is not allowed: known env configs are"),
     ("algo.beta=-1", "damac-train: config algo.beta=-1.0 is not allowed"),
+    ("train.episodes=abc", "damac-train: config train.episodes=abc is not allowed: must be an integer"),
 ])
 def test_bad_values_print_one_line_and_write_nothing(tmp_path, override, message):
     out = _app(tmp_path, override)

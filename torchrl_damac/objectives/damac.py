@@ -67,8 +67,9 @@ def _log_probs(dist) -> tuple[torch.Tensor, torch.Tensor]:
 
 class DAMACLoss(LossModule):
     r"""The DAMAC loss: a counterfactual multi-agent actor-critic whose critic target carries the
-    domain utility ``beta * lambda`` (Satheeshbabu et al., "Domain-Aware Multiagent Reinforcement
-    Learning in Navigation", eq. 1-3).
+    domain utility ``beta * lambda`` (eq. 1-3 of I. Saeed, A. C. Cullen, S. Erfani and T. Alpcan,
+    "Domain-Aware Multiagent Reinforcement Learning in Navigation", IJCNN 2021,
+    doi:10.1109/IJCNN52387.2021.9533975).
 
     **Critic (eq. 2).** For every agent i, with the target critic ``Q^{psi_bar}`` and the target
     policy ``pi^{theta_bar}``:

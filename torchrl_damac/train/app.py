@@ -13,6 +13,7 @@ Python :class:`Trainer`. Examples::
 from __future__ import annotations
 
 import sys
+import typing
 from pathlib import Path
 
 __all__ = ["main", "resumed_config", "run", "to_run_config", "CONFIG_GROUPS"]
@@ -202,18 +203,37 @@ def check_overrides(overrides) -> None:
             continue
         node = RunConfig
         for depth, part in enumerate(key.split(".")):
-            fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
+            fields = {f.name for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else set()
             if part not in fields:
                 where = ".".join(key.split(".")[:depth]) or "the top level"
                 raise ValueError(f"config key {key} does not exist; {where} has {sorted(fields)}")
-            node = fields[part].type if isinstance(fields[part].type, type) else _resolve_type(node, part)
+            node = typing.get_type_hints(node)[part]
+        _check_scalar(key, value, node)
 
 
-def _resolve_type(dataclass_type, name):
-    """The class of a dataclass field whose annotation is a string (``from __future__ import annotations``)."""
-    import typing
-
-    return typing.get_type_hints(dataclass_type).get(name)
+def _check_scalar(key: str, value: str, annotation) -> None:
+    """A command-line value for an int, float or bool key must parse as one (each option of a sweep)."""
+    optional = typing.get_origin(annotation) is typing.Union and type(None) in typing.get_args(annotation)
+    if optional:
+        annotation = next(a for a in typing.get_args(annotation) if a is not type(None))
+    if annotation not in (int, float, bool) or "(" in value or "$" in value:
+        return
+    for option in value.split(","):
+        option = option.strip()
+        if optional and option in ("null", "None"):
+            continue
+        try:
+            if annotation is bool:
+                if option.lower() not in ("true", "false"):
+                    raise ValueError
+            elif annotation is int:
+                int(option)
+            else:
+                float(option)
+        except ValueError:
+            kind = {int: "an integer", float: "a number", bool: "true or false"}[annotation]
+            raise ValueError(f"config {key}={option} is not allowed: must be {kind}"
+                             + (" or null" if optional else "")) from None
 
 
 def main() -> None:

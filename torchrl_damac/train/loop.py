@@ -1,12 +1,15 @@
 """The training loop: plain Python over TorchRL objects, usable without Hydra.
 
 Counting follows MAAC, whose hyperparameters the paper uses: episodes and env steps are counted
-across all parallel rollouts; once the buffer holds one batch, an *update cycle* of
-``updates_per_cycle`` gradient steps (each on a fresh uniform batch, critic and policies, then both
-targets by ``SoftUpdate``) fires for every ``steps_per_update`` env steps collected.
+across all parallel rollouts; an *update cycle* of ``updates_per_cycle`` gradient steps fires for every
+``steps_per_update`` env steps collected, checked after each parallel step, once the buffer holds one
+batch (earlier cycles are skipped, not deferred). A gradient step follows Algorithm 1: the critic
+steps on a fresh uniform batch, the policies then step on the same batch with the updated critic, and
+``SoftUpdate`` moves both targets.
 
 A run directory receives ``train.csv`` (one row per finished episode), ``eval.csv`` (one row per
 greedy evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
+``rollout.gif`` (a greedy episode of the final policy),
 ``trajectories/`` (evaluation positions), ``checkpoint.pt`` and ``config.yaml``. A checkpoint holds
 weights, targets, optimisers, the replay buffer, the env state and every RNG stream, so
 ``resume`` continues exactly: K more episodes after a resume equal episodes K+1.. of an unbroken run.
