@@ -1,0 +1,11 @@
+- env=custom
+- env.map_file=docs/maps/two_doors.txt
+- env.routes=[[S,G]]
+- env.n_agents=2
+- env.max_steps=100
+- algo.entropy_coeff=0.01
+- train.episodes=1600
+- train.eval_every=100
+- train.checkpoint_buffer=false
+- train.progress=false
+- logger=none
