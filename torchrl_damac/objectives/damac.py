@@ -130,6 +130,13 @@ class DAMACLoss(LossModule):
             advantages of order 0.01 (measured on Bottleneck) the eq. 3 weight is ~99% lambda.
         entropy_coeff: entropy bonus ``c_H >= 0`` (0 for DAMAC). A schedulable buffer.
         entropy_in_target: add ``c_H * H(pi_target(o'_i))`` to the bootstrapped value (soft target).
+        logits_reg_coeff: MAAC's policy regulariser: ``+ logits_reg_coeff * mean(logits^2)`` (the
+            actor's raw logits, mean over batch, agents and actions) in ``loss_actor``; 0 (default)
+            for DAMAC, 1e-3 in MAAC.
+        attention_reg_coeff: MAAC's attention regulariser for an attention critic
+            (:func:`~torchrl_damac.modules.make_attention_critic`): ``+ attention_reg_coeff *
+            sum_{i, heads} mean_{batch, j != i}(logit_ij^2)`` in ``loss_qvalue``, from the current
+            critic's pass on the buffer's actions; 0 (default), 1e-3 in MAAC.
         delay_actor: keep a target policy (``True``, default) moved by a ``SoftUpdate``.
         delay_qvalue: keep a target critic (``True``, default) moved by a ``SoftUpdate``.
         priority_reduction: how the per-agent ``|TD error|`` ``[*B, n, 1]`` is reduced to the per-sample
@@ -188,6 +195,10 @@ class DAMACLoss(LossModule):
             priority: where the per-sample priority ``[*B]`` is written. Defaults to ``"td_error"``.
             priority_weight: importance weights ``[*B]`` of a prioritized buffer, if present.
                 Defaults to ``"priority_weight"``.
+            logits: the actor's raw (unnormalised) logits ``[*B, n, A]``, read for
+                ``logits_reg_coeff``. Defaults to ``("agents", "logits")``.
+            attention_logits: an attention critic's logits ``[*B, n, heads, n]``, read for
+                ``attention_reg_coeff``. Defaults to ``("agents", "attention_logits")``.
         """
 
         action: NestedKey = ("agents", "action")
@@ -198,6 +209,8 @@ class DAMACLoss(LossModule):
         terminated: NestedKey = "terminated"
         priority: NestedKey = "td_error"
         priority_weight: NestedKey = "priority_weight"
+        logits: NestedKey = ("agents", "logits")
+        attention_logits: NestedKey = ("agents", "attention_logits")
 
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
@@ -226,6 +239,8 @@ class DAMACLoss(LossModule):
         lambda_in_actor: bool = True,
         entropy_coeff: float = 0.0,
         entropy_in_target: bool = True,
+        logits_reg_coeff: float = 0.0,
+        attention_reg_coeff: float = 0.0,
         delay_actor: bool = True,
         delay_qvalue: bool = True,
         priority_reduction: str = "mean",
@@ -233,6 +248,8 @@ class DAMACLoss(LossModule):
     ):
         _check_coeff("beta", beta)
         _check_coeff("entropy_coeff", entropy_coeff)
+        _check_coeff("logits_reg_coeff", logits_reg_coeff)
+        _check_coeff("attention_reg_coeff", attention_reg_coeff)
         if lambda_reading not in _LAMBDA_READINGS:
             raise ValueError(
                 f"lambda_reading must be one of {list(_LAMBDA_READINGS)}, got {lambda_reading!r}"
@@ -256,6 +273,8 @@ class DAMACLoss(LossModule):
             raise TypeError(f"lambda_in_actor must be a bool, got {lambda_in_actor!r}")
         self.lambda_in_actor = lambda_in_actor
         self.entropy_in_target = bool(entropy_in_target)
+        self.logits_reg_coeff = float(logits_reg_coeff)
+        self.attention_reg_coeff = float(attention_reg_coeff)
         self.priority_reduction = priority_reduction
         self.reduction = reduction
         self.delay_actor = bool(delay_actor)
@@ -397,11 +416,19 @@ class DAMACLoss(LossModule):
 
         critic_td = tensordict.select(*self.qvalue_network.in_keys, strict=False)
         with self.qvalue_network_params.to_module(self.qvalue_network, preserve_module_state=False):
-            q_all = self.qvalue_network(critic_td).get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
+            critic_out = self.qvalue_network(critic_td)
+        q_all = critic_out.get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
         action = tensordict.get(keys.action)  # buffer actions u, [*B, n]
         q_taken = q_all.gather(-1, action.unsqueeze(-1))  # Q_i(o, u), [*B, n, 1]
         td_error = q_taken - target  # [*B, n, 1]
         per_sample = td_error.pow(2).sum(dim=(-2, -1))  # sum over agents i (eq. 2), [*B]
+        if self.attention_reg_coeff:
+            logits = critic_out.get(keys.attention_logits, None)  # [*B, n, heads, n], 0 for j = i
+            if logits is None:
+                raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the critic to "
+                               f"write {keys.attention_logits} (an attention critic: make_attention_critic)")
+            # MAAC: sum over agents i and heads of mean over (batch, j != i) of logit^2
+            per_sample = per_sample + self.attention_reg_coeff * logits.pow(2).sum((-3, -2, -1)) / (logits.shape[-1] - 1)
         weights = self._maybe_get_priority_weight(tensordict)
         loss = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         metadata = {"td_error": td_error.detach(), "q": q_taken.detach(), "target": target,
@@ -437,6 +464,9 @@ class DAMACLoss(LossModule):
                 weight = weight + self._domain_utility(tensordict, reward_shape).squeeze(-1)  # [*B, n]
         # mean over agents (eq. 3 and the entropy bonus), [*B]
         per_sample = -(log_prob * weight).mean(-1) - self.entropy_coeff * entropy.mean(-1)
+        if self.logits_reg_coeff:  # MAAC: 1e-3 * mean(raw logits^2), here also averaged over agents
+            raw_logits = actor_td.get(keys.logits)  # written by the actor's pass above, [*B, n, A]
+            per_sample = per_sample + self.logits_reg_coeff * raw_logits.pow(2).mean((-2, -1))
         weights = self._maybe_get_priority_weight(tensordict)
         loss = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         return loss, {"advantage": advantage, "entropy": entropy.detach()}
