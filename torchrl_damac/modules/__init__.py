@@ -2,6 +2,7 @@
 from .actor import make_actor
 from .attention_critic import AttentionCritic, make_attention_critic
 from .critic import CounterfactualCritic, counterfactual_inputs, make_critic
+from .maddpg_critic import MADDPGCritic, make_maddpg_critic
 
-__all__ = ["AttentionCritic", "CounterfactualCritic", "counterfactual_inputs", "make_actor",
-           "make_attention_critic", "make_critic"]
+__all__ = ["AttentionCritic", "CounterfactualCritic", "MADDPGCritic", "counterfactual_inputs", "make_actor",
+           "make_attention_critic", "make_critic", "make_maddpg_critic"]
