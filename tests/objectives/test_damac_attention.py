@@ -45,6 +45,7 @@ def _losses(**kw):
     actor, critic = make_actor(N, O, num_cells=H), make_attention_critic(N, O, num_cells=H, heads=HEADS)
     loss = DAMACLoss(actor, critic, beta=0.0, **kw)
     loss.make_value_estimator(gamma=0.99)
+    SoftUpdate(loss, tau=1e-3)
     return loss
 
 
@@ -81,6 +82,7 @@ def test_attention_regulariser_needs_an_attention_critic():
     loss = DAMACLoss(make_actor(N, O, num_cells=H), make_critic(N, O, num_cells=H), beta=0.0,
                      attention_reg_coeff=1e-3)
     loss.make_value_estimator(gamma=0.99)
+    SoftUpdate(loss, tau=1e-3)
     import pytest
 
     with pytest.raises(KeyError, match="make_attention_critic"):

@@ -48,6 +48,7 @@ def toy_loss(gamma=0.9, **kw):
                               out_keys=[("agents", "state_action_value")])
     loss = MADDPGLoss(actor, critic, **kw)
     loss.make_value_estimator(gamma=gamma)
+    SoftUpdate(loss, tau=0.01)
     return loss
 
 
