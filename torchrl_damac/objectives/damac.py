@@ -18,9 +18,9 @@ from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives import LossModule
-from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
+from torchrl.objectives.utils import ValueEstimators
 
-from .utils import expand_to_agents
+from .utils import make_td0_estimator, reward_and_flags, td0_target
 
 __all__ = ["DAMACLoss", "sample_categorical"]
 
@@ -317,19 +317,7 @@ class DAMACLoss(LossModule):
 
     def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams):
         """Set the return estimator; TD(0) is the one eq. 2 uses (``make_value_estimator(gamma=0.99)``)."""
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is None:
-            return self
-        keys = self.tensor_keys
-        dispatch_value_estimator(
-            self,
-            value_type,
-            supported=self.SUPPORTED_VALUE_ESTIMATORS,
-            tensor_keys={"reward": keys.reward, "done": keys.done, "terminated": keys.terminated},
-            value_network=None,
-            **hp,
-        )
-        return self
+        return make_td0_estimator(self, value_type, hyperparams, self.SUPPORTED_VALUE_ESTIMATORS)
 
     # ---------------------------------------------------------------- inputs
     def _domain_utility(self, tensordict: TensorDictBase, reward_shape: torch.Size) -> torch.Tensor:
@@ -353,22 +341,6 @@ class DAMACLoss(LossModule):
                 f"got {list(lambda_.shape)}"
             )
         return self.beta * lambda_
-
-    def _reward_and_flags(self, tensordict: TensorDictBase):
-        """``r_i`` ``[*B, n, 1]`` and done/terminated expanded from ``[*B, 1]`` to ``[*B, n, 1]``."""
-        keys = self.tensor_keys
-        reward = tensordict.get(("next", keys.reward))
-        terminated = tensordict.get(("next", keys.terminated), None)
-        if terminated is None:
-            raise KeyError(
-                f"DAMACLoss needs {unravel_key(('next', keys.terminated))}: only 'terminated' stops the "
-                "bootstrap "
-                "(a time limit must bootstrap); point set_keys(terminated=...) at it"
-            )
-        terminated = expand_to_agents(terminated, reward.shape, "terminated")
-        done = tensordict.get(("next", keys.done), None)
-        done = terminated if done is None else expand_to_agents(done, reward.shape, "done")
-        return reward, done, terminated
 
     # ---------------------------------------------------------------- critic
     @torch.no_grad()
@@ -404,15 +376,11 @@ class DAMACLoss(LossModule):
             and ``lambda_term`` (``beta * lambda_i``, ``[*B, n, 1]``).
         """
         keys = self.tensor_keys
-        reward, done, terminated = self._reward_and_flags(tensordict)  # r_i, flags: [*B, n, 1]
+        reward, done, terminated = reward_and_flags(tensordict, keys, "DAMACLoss")  # r_i, flags: [*B, n, 1]
         lambda_term = self._domain_utility(tensordict, reward.shape)  # beta * lambda_i, [*B, n, 1]
         next_value = self._next_state_value(tensordict)  # E[Q_target_i(o', u')], [*B, n, 1]
         # y_i = (r_i + beta lambda_i) + gamma (1 - terminated) E[...] through TorchRL's TD(0) estimator
-        estimator_td = TensorDict(batch_size=tensordict.batch_size, device=reward.device)
-        estimator_td.set(("next", keys.reward), reward + lambda_term)
-        estimator_td.set(("next", keys.done), done)
-        estimator_td.set(("next", keys.terminated), terminated)
-        target = self.value_estimator.value_estimate(estimator_td, next_value=next_value).detach()  # y_i
+        target = td0_target(self, reward + lambda_term, done, terminated, next_value)  # y_i, [*B, n, 1]
 
         critic_td = tensordict.select(*self.qvalue_network.in_keys, strict=False)
         with self.qvalue_network_params.to_module(self.qvalue_network, preserve_module_state=False):

@@ -30,10 +30,10 @@ from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import TensorDictModule, dispatch
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives import LossModule
-from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
+from torchrl.objectives.utils import ValueEstimators
 
 from .damac import _check_coeff
-from .utils import expand_to_agents
+from .utils import make_td0_estimator, reward_and_flags, td0_target
 
 __all__ = ["MADDPGLoss", "straight_through_gumbel"]
 
@@ -122,14 +122,7 @@ class MADDPGLoss(LossModule):
 
     def make_value_estimator(self, value_type: ValueEstimators | None = None, **hyperparams):
         """TD(0), the target of the reference: ``make_value_estimator(gamma=0.95)``."""
-        value_type, hp = self._prepare_value_estimator_kwargs(value_type, **hyperparams)
-        if value_type is None:
-            return self
-        keys = self.tensor_keys
-        dispatch_value_estimator(self, value_type, supported=(ValueEstimators.TD0,),
-                                 tensor_keys={"reward": keys.reward, "done": keys.done, "terminated": keys.terminated},
-                                 value_network=None, **hp)
-        return self
+        return make_td0_estimator(self, value_type, hyperparams)
 
     # ----------------------------------------------------------------- helpers
     def _logits(self, td: TensorDictBase, params) -> torch.Tensor:
@@ -153,19 +146,12 @@ class MADDPGLoss(LossModule):
     # ------------------------------------------------------------------ losses
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         keys = self.tensor_keys
-        reward = tensordict.get(("next", keys.reward))  # [*B, n, 1]
-        terminated = expand_to_agents(tensordict.get(("next", keys.terminated)), reward.shape, "terminated")
-        done = tensordict.get(("next", keys.done), None)
-        done = terminated if done is None else expand_to_agents(done, reward.shape, "done")
+        reward, done, terminated = reward_and_flags(tensordict, keys, "MADDPGLoss")  # [*B, n, 1] each
         next_td = tensordict.get("next")
         with torch.no_grad():
             next_actions = _greedy_one_hot(self._logits(next_td, self.target_actor_network_params))  # [*B, n, A]
             next_q = self._q(next_td, self._same_for_every_row(next_actions), self.target_qvalue_network_params)
-            estimator_td = TensorDict(batch_size=tensordict.batch_size, device=reward.device)
-            estimator_td.set(("next", keys.reward), reward)
-            estimator_td.set(("next", keys.done), done)
-            estimator_td.set(("next", keys.terminated), terminated)
-            target = self.value_estimator.value_estimate(estimator_td, next_value=next_q)  # y_i, [*B, n, 1]
+            target = td0_target(self, reward, done, terminated, next_q)  # y_i, [*B, n, 1]
         taken = F.one_hot(tensordict.get(keys.action).long(), next_actions.shape[-1]).to(reward.dtype)
         q = self._q(tensordict, self._same_for_every_row(taken), self.qvalue_network_params)  # [*B, n, 1]
         td_error = q - target

@@ -1,9 +1,12 @@
-"""Small shape helpers shared by the multi-agent losses."""
+"""Helpers shared by the multi-agent losses: shapes, reward and done flags, the TD(0) target."""
 from __future__ import annotations
 
 import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import unravel_key
+from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
 
-__all__ = ["expand_to_agents"]
+__all__ = ["expand_to_agents", "make_td0_estimator", "reward_and_flags", "td0_target"]
 
 
 def expand_to_agents(flag: torch.Tensor, shape: torch.Size, name: str = "flag") -> torch.Tensor:
@@ -31,3 +34,43 @@ def expand_to_agents(flag: torch.Tensor, shape: torch.Size, name: str = "flag") 
         f"{name} must have shape {list((*batch, 1))} (one per environment) or {list(shape)} (one per agent), "
         f"got {list(flag.shape)} (n_agents = {n})"
     )
+
+
+def reward_and_flags(tensordict: TensorDictBase, keys, loss_name: str):
+    """``r_i`` ``[*B, n, 1]`` and done/terminated expanded from ``[*B, 1]`` to ``[*B, n, 1]``, read under
+    ``"next"`` at ``keys.reward``, ``keys.done`` (optional: ``terminated`` when absent) and ``keys.terminated``."""
+    reward = tensordict.get(("next", keys.reward))
+    terminated = tensordict.get(("next", keys.terminated), None)
+    if terminated is None:
+        raise KeyError(
+            f"{loss_name} needs {unravel_key(('next', keys.terminated))}: only 'terminated' stops the bootstrap "
+            "(a time limit must bootstrap); point set_keys(terminated=...) at it"
+        )
+    terminated = expand_to_agents(terminated, reward.shape, "terminated")
+    done = tensordict.get(("next", keys.done), None)
+    done = terminated if done is None else expand_to_agents(done, reward.shape, "done")
+    return reward, done, terminated
+
+
+def td0_target(loss, reward: torch.Tensor, done: torch.Tensor, terminated: torch.Tensor,
+               next_value: torch.Tensor) -> torch.Tensor:
+    """``y = reward + gamma (1 - terminated) next_value`` ``[*B, n, 1]`` through ``loss.value_estimator``
+    (TorchRL's TD(0)), detached."""
+    keys = loss.tensor_keys
+    estimator_td = TensorDict(batch_size=reward.shape[:-2], device=reward.device)
+    estimator_td.set(("next", keys.reward), reward)
+    estimator_td.set(("next", keys.done), done)
+    estimator_td.set(("next", keys.terminated), terminated)
+    return loss.value_estimator.value_estimate(estimator_td, next_value=next_value).detach()
+
+
+def make_td0_estimator(loss, value_type, hyperparams: dict, supported=(ValueEstimators.TD0,)):
+    """The body of a loss's ``make_value_estimator`` for a target computed by :func:`td0_target`."""
+    value_type, hp = loss._prepare_value_estimator_kwargs(value_type, **hyperparams)
+    if value_type is None:
+        return loss
+    keys = loss.tensor_keys
+    dispatch_value_estimator(loss, value_type, supported=supported,
+                             tensor_keys={"reward": keys.reward, "done": keys.done, "terminated": keys.terminated},
+                             value_network=None, **hp)
+    return loss
