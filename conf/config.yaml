@@ -2,7 +2,7 @@
 defaults:
   - run_schema          # typed schema (torchrl_damac.train.config.RunConfig): unknown keys are errors
   - env: bottleneck     # bottleneck | crossing_corridor | open_room | custom (env.map_file: your ASCII map)
-  - algo: damac         # damac
+  - algo: damac         # damac | maac | coma | maddpg | mappo
   - logger: csv         # csv | wandb | none
   - experiment: quick   # quick (minutes on two cores) | paper (section V-A)
   - _self_

@@ -1,17 +1,20 @@
-# DAMAC (paper section IV, hyperparameters of section V-A)
+# DAMAC (Saeed, Cullen, Erfani, Alpcan, IJCNN 2021; section IV, hyperparameters of section V-A)
+# off-policy: the replay schedule is train.* (buffer 1e6, batch 1024, 4 updates per 100 env steps)
 defaults:
-  - algo_schema
+  - damac_schema
 name: damac
-beta: 1.0               # weight of lambda in eq. 1-3; 0 = DAMAC without domain knowledge
-lambda_reading: next    # next: lambda(o_{t+1}) (utility of where the action led) | current: lambda(o_t)
-lambda_in_actor: true   # beta * lambda added to the advantage in the actor loss, as eq. 3 (false: critic only)
-entropy_coeff: 0.0      # entropy bonus (0 in DAMAC); 0.01 stops the policy collapse (benchmarks/RESULTS.md)
-gamma: 0.99             # discount
-tau: 0.001              # soft update of target critic and target policy
-lr_actor: 0.001         # Adam
-lr_critic: 0.001        # Adam
-hidden: 128             # width of the 2 hidden layers
-depth: 2                # hidden layers
-share_params: false     # one network for all agents
-max_grad_norm: null     # gradient clipping (none in the paper)
+beta: 1.0               # paper: weight of lambda in eq. 1-3; 0 = DAMAC without domain knowledge
+lambda_reading: next    # ours: lambda(o_{t+1}) (utility of where the action led, eq. 1) | current: lambda(o_t) (Algorithm 1)
+lambda_in_actor: true   # paper eq. 3: beta * lambda in the actor's weight (false: critic only)
+entropy_coeff: 0.0      # paper: none; 0.01 stops the policy collapse (our measurement, benchmarks/RESULTS.md)
+entropy_in_target: true # with entropy_coeff > 0: + entropy_coeff * H(pi_target(o')) in the bootstrap (MAAC's soft value)
+gamma: 0.99             # paper V-A
+tau: 0.001              # paper V-A: soft update of target critic and target policy
+lr_actor: 0.001         # paper V-A: Adam
+lr_critic: 0.001        # paper V-A: Adam
+hidden: 128             # paper V-A: width of the 2 hidden layers
+depth: 2                # paper V-A
+share_params: false     # paper: one network per agent
+max_grad_norm: null     # paper: no gradient clipping
+critic_max_grad_norm: null  # null: max_grad_norm
 normalise_rewards: false  # MAAC's: sampled r_i -> (r_i - mean_i) / std_i over the buffer; lambda stays raw

@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 
@@ -150,13 +149,14 @@ def test_wandb_logger_works_offline(tmp_path, monkeypatch):
 
 
 def test_lambda_options_reach_the_transform_and_the_loss():
-    from torchrl_damac.train.builders import build_env, build_loss
+    from torchrl_damac.algorithms import build_algorithm
+    from torchrl_damac.train.builders import build_env
 
     cfg = to_run_config(compose_cfg(TINY + ["env.lambda_floor=0.0", "algo.lambda_in_actor=false"]))
     env = build_env(cfg, 2, seed=0)
     lam = env.reset()["agents", "lambda"]
     assert env.transform.field.floor == 0.0 and float(lam.min()) >= 0.0
-    assert build_loss(cfg, 3, 18, 5).lambda_in_actor is False
+    assert build_algorithm(cfg.algo, 3, 18, 5).loss.lambda_in_actor is False
 
 
 def test_trainer_needs_no_hydra(tmp_path):
@@ -180,26 +180,20 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
     np.testing.assert_allclose(std.numpy(), raw.std(0), rtol=1e-5)
 
     seen = {}
-    original_loss = trainer.loss
+    loss = trainer.loss
 
-    class Spy(torch.nn.Module):
-        """Records what the two loss terms of the update read (the same normalised sample)."""
+    def spy(term):
+        """Records what a loss term of the update reads (the same normalised sample for both)."""
+        original = getattr(loss, term)
 
-        tensor_keys = original_loss.tensor_keys
-
-        def _record(self, td, term):
+        def recorded(td):
             seen.setdefault("reward", []).append(td.get(("next", "agents", "reward")).clone())
             seen["lambda"] = td.get(("next", "agents", "lambda")).clone()
             seen["index"] = td.get("index").clone()
-            return getattr(original_loss, term)(td)
+            return original(td)
+        return recorded
 
-        def qvalue_loss(self, td):
-            return self._record(td, "qvalue_loss")
-
-        def actor_loss(self, td):
-            return self._record(td, "actor_loss")
-
-    trainer.loss = Spy()
+    loss.qvalue_loss, loss.actor_loss = spy("qvalue_loss"), spy("actor_loss")
     trainer.update()
     index = seen["index"].numpy()
     expected = (raw[index] - raw.mean(0)) / raw.std(0)

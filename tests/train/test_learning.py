@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from torchrl_damac.train import AlgoConfig, EnvConfig, LoggerConfig, RunConfig, TrainConfig, Trainer
+from torchrl_damac.algorithms import DamacConfig
+from torchrl_damac.train import EnvConfig, LoggerConfig, RunConfig, TrainConfig, Trainer
 
 
 def test_damac_learns_to_cross_an_open_room(tmp_path):
     cfg = RunConfig(
         env=EnvConfig(name="open_room", num_envs=8),
-        algo=AlgoConfig(beta=1.0, tau=0.01),
+        algo=DamacConfig(beta=1.0, tau=0.01),
         train=TrainConfig(episodes=400, batch_size=256, steps_per_update=25, steps_per_batch=5, eval_every=40,
                           eval_episodes=8, checkpoint_every=0, progress=False),
         logger=LoggerConfig(backend="none"),

@@ -10,14 +10,14 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_damac.train import RunConfig, Trainer
-from torchrl_damac.train.builders import build_optimisers
-from torchrl_damac.train.config import AlgoConfig, EnvConfig, TrainConfig
+from torchrl_damac.algorithms import DamacConfig
+from torchrl_damac.train.config import EnvConfig, TrainConfig
 
 
 def tiny_trainer(tmp_path, **train) -> Trainer:
     cfg = RunConfig(
         env=EnvConfig(name="bottleneck", num_envs=4, max_steps=20),
-        algo=AlgoConfig(hidden=16, entropy_coeff=0.01),
+        algo=DamacConfig(hidden=16, entropy_coeff=0.01),
         train=TrainConfig(episodes=4, batch_size=32, buffer_size=1000, steps_per_batch=10, progress=False,
                           **train),
     )
@@ -58,7 +58,7 @@ def _actor_after_reference(trainer, critic_params_fn):
     """The actor parameters after one update computed independently; ``critic_params_fn(ref)`` picks the
     critic the policy step reads (the updated one in Algorithm 1's order)."""
     ref = copy.deepcopy(trainer)
-    ref.optimisers, _ = build_optimisers(ref.cfg, ref.loss)  # a deep copy's optimisers hold orphan tensors
+    ref.optimisers = ref.algorithm.make_optimisers()  # a deep copy's optimisers hold orphan tensors
     for name, opt in ref.optimisers.items():
         opt.load_state_dict(trainer.optimisers[name].state_dict())
     torch.manual_seed(7)

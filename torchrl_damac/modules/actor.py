@@ -17,7 +17,31 @@ from torchrl.modules import ProbabilisticActor
 
 from .batched_mlp import BatchedMultiAgentMLP
 
-__all__ = ["make_actor"]
+__all__ = ["EpsilonMixedLogits", "make_actor"]
+
+
+class EpsilonMixedLogits(nn.Module):
+    """Logits ``[*B, n, A]`` -> ``log((1 - eps) softmax(logits) + eps / A)``: pymarl's COMA exploration.
+
+    The output is the log-probability of the mixed policy, so a ``Categorical`` on it samples from
+    that policy and its argmax is the unmixed argmax (greedy evaluation is unchanged). ``epsilon`` is a
+    buffer (checkpointed with the network); set it with :meth:`set_epsilon` as it anneals.
+    """
+
+    def __init__(self, epsilon: float = 0.5):
+        super().__init__()
+        self.register_buffer("epsilon", torch.tensor(0.0))
+        self.set_epsilon(epsilon)
+
+    def set_epsilon(self, epsilon: float) -> None:
+        if not 0 <= epsilon <= 1:
+            raise ValueError(f"epsilon must be in [0, 1], got {epsilon!r}")
+        self.epsilon.fill_(float(epsilon))
+
+    def forward(self, logits: torch.Tensor) -> torch.Tensor:
+        eps = self.epsilon.to(logits.dtype)
+        return torch.logaddexp(torch.log1p(-eps) + torch.log_softmax(logits, -1),
+                               torch.log(eps / logits.shape[-1]))
 
 
 def _check_positive_int(name: str, value) -> int:
@@ -36,6 +60,7 @@ def make_actor(
     depth: int = 2,
     device: torch.device | str = "cpu",
     group: str = "agents",
+    epsilon: float | None = None,
 ) -> ProbabilisticActor:
     """Build the decentralised categorical actor used by :class:`~torchrl_damac.DAMACLoss`.
 
@@ -48,6 +73,8 @@ def make_actor(
         depth: number of hidden layers (2 in the paper).
         device: device of the parameters.
         group: name of the agent group in the tensordicts (``"agents"``).
+        epsilon: if set, the logits are those of the epsilon-mixed policy ``(1 - eps) softmax + eps / A``
+            (:class:`EpsilonMixedLogits`, reachable as ``actor.module[0].module[1]``), for COMA.
 
     Returns:
         A :class:`~torchrl.modules.ProbabilisticActor` that reads ``(group, "observation")`` float
@@ -83,6 +110,8 @@ def make_actor(
         activation_class=nn.LeakyReLU,
         device=device,
     )
+    if epsilon is not None:
+        policy_net = nn.Sequential(policy_net, EpsilonMixedLogits(epsilon))
     logits_module = TensorDictModule(
         policy_net, in_keys=[(group, "observation")], out_keys=[(group, "logits")]
     )

@@ -26,11 +26,12 @@ def to_run_config(dict_config):
     """A composed Hydra/OmegaConf config -> :class:`RunConfig` (typed, then validated)."""
     from omegaconf import OmegaConf
 
-    from .config import RunConfig
+    from .config import RunConfig, run_schema
 
     cfg = OmegaConf.to_object(dict_config)
-    if not isinstance(cfg, RunConfig):  # composed without the schema (a user's own config)
-        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(RunConfig), dict_config))
+    if not isinstance(cfg, RunConfig):  # composed without the schema (a saved or a user's own config)
+        algo_name = OmegaConf.select(dict_config, "algo.name", default="damac")
+        cfg = OmegaConf.to_object(OmegaConf.merge(run_schema(algo_name), dict_config))
     return cfg.validate()
 
 
@@ -185,8 +186,13 @@ def check_overrides(overrides) -> None:
     import dataclasses
     from importlib import resources
 
-    from .config import RunConfig
+    from .config import ALGORITHMS, RunConfig, config_class
 
+    algo_name = "damac"  # the algorithm whose algo.* keys are checked; None for a sweep over several
+    for override in overrides:
+        if override.lstrip("+").startswith("algo="):
+            options = override.split("=", 1)[1]
+            algo_name = None if "," in options or "(" in options else options.strip()
     for override in overrides:
         if override.startswith("-") or "=" not in override:
             continue
@@ -208,7 +214,12 @@ def check_overrides(overrides) -> None:
                 where = ".".join(key.split(".")[:depth]) or "the top level"
                 raise ValueError(f"config key {key} does not exist; {where} has {sorted(fields)}")
             node = typing.get_type_hints(node)[part]
-        _check_scalar(key, value, node)
+            if node is typing.get_type_hints(RunConfig)["algo"]:
+                if algo_name not in ALGORITHMS:
+                    break  # a sweep over algorithms: each run's composition checks its own keys
+                node = config_class(algo_name)  # algo.* keys are those of the chosen algorithm
+        else:
+            _check_scalar(key, value, node)
 
 
 def _check_scalar(key: str, value: str, annotation) -> None:

@@ -1,18 +1,15 @@
-"""Build the run's TorchRL objects from a :class:`RunConfig`: envs, networks, loss, optimisers, buffer."""
+"""Build the run's TorchRL objects from a :class:`RunConfig`: the scenario, the envs, the replay buffer.
+(The networks, loss and optimisers are the algorithm's: :func:`torchrl_damac.algorithms.build_algorithm`.)"""
 from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
-from torchrl.objectives import SoftUpdate
 
 from ..envs import Scenario, get_scenario, make_env
-from ..modules import make_actor, make_critic
-from ..objectives import DAMACLoss
 from .config import CUSTOM, RunConfig
 
-__all__ = ["build_env", "build_loss", "build_optimisers", "build_buffer", "build_scenario", "scenario_overrides"]
+__all__ = ["build_env", "build_buffer", "build_scenario", "scenario_overrides"]
 
 
 def scenario_overrides(cfg: RunConfig) -> dict:
@@ -71,29 +68,6 @@ def build_env(cfg: RunConfig, num_envs: int, seed: int):
         lambda_kwargs=lambda_kwargs, integrator=cfg.env.integrator, compile_step=cfg.env.compile_step,
         separate_spawns=cfg.env.separate_spawns,
     )
-
-
-def build_loss(cfg: RunConfig, n_agents: int, obs_dim: int, n_actions: int) -> DAMACLoss:
-    """Actor, counterfactual critic and :class:`DAMACLoss` with its TD(0) estimator."""
-    a = cfg.algo
-    net = dict(share_params=a.share_params, num_cells=a.hidden, depth=a.depth, device=cfg.device)
-    actor = make_actor(n_agents, obs_dim, n_actions, **net)
-    critic = make_critic(n_agents, obs_dim, n_actions, **net)
-    loss = DAMACLoss(actor, critic, beta=a.beta, lambda_reading=a.lambda_reading,
-                     lambda_in_actor=a.lambda_in_actor, entropy_coeff=a.entropy_coeff)
-    loss.make_value_estimator(gamma=a.gamma)
-    return loss
-
-
-def build_optimisers(cfg: RunConfig, loss: DAMACLoss):
-    """Adam for the actor and for the critic (paper: lr 1e-3 each) and the soft target updater."""
-    actor_params = list(loss.actor_network_params.values(True, True))
-    critic_params = list(loss.qvalue_network_params.values(True, True))
-    optimisers = {
-        "actor": torch.optim.Adam(actor_params, lr=cfg.algo.lr_actor, fused=True),
-        "critic": torch.optim.Adam(critic_params, lr=cfg.algo.lr_critic, fused=True),
-    }
-    return optimisers, SoftUpdate(loss, tau=cfg.algo.tau)
 
 
 def build_buffer(cfg: RunConfig) -> TensorDictReplayBuffer:

@@ -1,7 +1,8 @@
 """Typed configuration of a training run, validated before anything is built.
 
-The dataclasses mirror ``conf/``: ``conf/env/*.yaml`` fills :class:`EnvConfig`, ``conf/algo/*.yaml``
-:class:`AlgoConfig`, ``conf/logger/*.yaml`` :class:`LoggerConfig` and ``conf/experiment/*.yaml`` the
+The dataclasses mirror ``conf/``: ``conf/env/*.yaml`` fills :class:`EnvConfig`, ``conf/algo/<name>.yaml``
+the algorithm's own config (a subclass of :class:`~torchrl_damac.algorithms.AlgoConfig`, in
+``torchrl_damac/algorithms/<name>.py``), ``conf/logger/*.yaml`` :class:`LoggerConfig` and ``conf/experiment/*.yaml`` the
 :class:`TrainConfig` (under ``train``). They are registered with Hydra's ConfigStore as schemas, so a
 key that does not exist is an error at composition; :meth:`RunConfig.validate` then checks values.
 Everything below ``train/`` takes these dataclasses, so a run can be configured without Hydra::
@@ -16,10 +17,10 @@ from typing import List, Optional
 
 import torch
 
-__all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS", "register_configs"]
+from ..algorithms import ALGORITHMS, AlgoConfig, DamacConfig, config_class
 
-#: algorithms this version of the app can train
-ALGORITHMS = ("damac",)
+__all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS", "register_configs",
+           "run_schema"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
 
@@ -47,32 +48,12 @@ class EnvConfig:
 
 
 @dataclass
-class AlgoConfig:
-    """DAMAC's hyperparameters (paper section V-A)."""
-
-    name: str = "damac"
-    beta: float = 1.0  # weight of the utility lambda (eq. 1-3); 0 recovers plain MARL
-    lambda_reading: str = "next"  # next: lambda(o_{t+1}) | current: lambda(o_t)
-    lambda_in_actor: bool = True  # beta * lambda in the actor's weight as eq. 3 (false: critic only)
-    entropy_coeff: float = 0.0
-    gamma: float = 0.99
-    tau: float = 1e-3  # soft target update of critic and policy
-    lr_actor: float = 1e-3
-    lr_critic: float = 1e-3
-    hidden: int = 128
-    depth: int = 2
-    share_params: bool = False  # one actor / critic for all agents instead of one each
-    max_grad_norm: Optional[float] = None
-    # MAAC's reward normalisation: every sampled r_i becomes (r_i - mean_i) / std_i over the replay
-    # buffer's stored rewards of agent i; beta * lambda is added unnormalised by the loss
-    normalise_rewards: bool = False
-
-
-@dataclass
 class TrainConfig:
     """Budget and schedule; MAAC's counting (reference-facts, MAAC section)."""
 
     episodes: int = 10_000  # counted across all parallel rollouts
+    # the off-policy schedule (DAMAC, MAAC, MADDPG); on-policy methods learn from each batch of
+    # num_envs whole episodes and set their epochs in algo.*
     buffer_size: int = 1_000_000
     batch_size: int = 1024
     steps_per_update: int = 100  # env steps, counted across rollouts, between update cycles
@@ -102,7 +83,7 @@ class LoggerConfig:
 @dataclass
 class RunConfig:
     env: EnvConfig = field(default_factory=EnvConfig)
-    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    algo: AlgoConfig = field(default_factory=DamacConfig)  # the algorithm's config class, by algo.name
     train: TrainConfig = field(default_factory=TrainConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
     seed: int = 0
@@ -137,19 +118,9 @@ class RunConfig:
             bad("env.lambda_floor", e.lambda_floor, "must be in [0, 1) (0.5 is Algorithm 2)")
         if a.name not in ALGORITHMS:
             bad("algo.name", a.name, f"known algorithms are {list(ALGORITHMS)}")
-        if a.beta < 0:
-            bad("algo.beta", a.beta, "beta must be >= 0 (0 recovers plain MARL)")
-        if a.lambda_reading not in ("next", "current"):
-            bad("algo.lambda_reading", a.lambda_reading, "next or current")
-        if not 0 <= a.gamma <= 1:
-            bad("algo.gamma", a.gamma, "must be in [0, 1]")
-        if not 0 < a.tau <= 1:
-            bad("algo.tau", a.tau, "must be in (0, 1]")
-        for key in ("lr_actor", "lr_critic"):
-            if not getattr(a, key) > 0:
-                bad(f"algo.{key}", getattr(a, key), "must be > 0")
-        if a.entropy_coeff < 0:
-            bad("algo.entropy_coeff", a.entropy_coeff, "must be >= 0")
+        if not isinstance(a, config_class(a.name)):
+            bad("algo", type(a).__name__, f"algo.name={a.name} needs a {config_class(a.name).__name__}")
+        a.validate()
         if t.episodes <= 0:
             bad("train.episodes", t.episodes, "must be > 0")
         if t.batch_size < 1:
@@ -205,12 +176,21 @@ class RunConfig:
         return max(d for d in range(1, min(max_steps, 10) + 1) if max_steps % d == 0)
 
 
+def run_schema(algo_name: str = "damac"):
+    """The structured (typed) OmegaConf schema of a run whose algorithm is ``algo_name``."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.structured(RunConfig(algo=config_class(algo_name)()))
+
+
 def register_configs() -> None:
     """Store the schemas in Hydra's ConfigStore (called by the app before composing)."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
-    cs.store(name="run_schema", node=RunConfig)
+    # the group default merges any algorithm config over the base class (its fields are those of algo.name)
+    cs.store(name="run_schema", node=RunConfig(algo=AlgoConfig()))
     cs.store(group="env", name="env_schema", node=EnvConfig)
-    cs.store(group="algo", name="algo_schema", node=AlgoConfig)
+    for name, cls in ALGORITHMS.items():
+        cs.store(group="algo", name=f"{name}_schema", node=cls.config_class)
     cs.store(group="logger", name="logger_schema", node=LoggerConfig)

@@ -1,23 +1,26 @@
-"""The training loop: plain Python over TorchRL objects, usable without Hydra.
+"""The training loop: plain Python over TorchRL objects and an :class:`~torchrl_damac.algorithms.Algorithm`,
+usable without Hydra. It never names a method: the algorithm says whether it learns off- or on-policy.
 
-Counting follows MAAC, whose hyperparameters the paper uses: episodes and env steps are counted
-across all parallel rollouts; an *update cycle* of ``updates_per_cycle`` gradient steps fires for every
-``steps_per_update`` env steps collected, checked after each parallel step, once the buffer holds one
-batch (earlier cycles are skipped, not deferred). A gradient step follows Algorithm 1: the critic
-steps on a fresh uniform batch, the policies then step on the same batch with the updated critic, and
-``SoftUpdate`` moves both targets.
+**Off-policy** (DAMAC, MAAC, MADDPG). Counting follows MAAC, whose hyperparameters the paper uses:
+episodes and env steps are counted across all parallel rollouts; an *update cycle* of
+``updates_per_cycle`` updates fires for every ``steps_per_update`` env steps collected, checked after
+each parallel step, once the buffer holds one batch (earlier cycles are skipped, not deferred). Each
+update is the algorithm's gradient step on a fresh uniform sample (for the actor-critics, Algorithm 1's
+order: critic, then policies with the updated critic, then ``SoftUpdate``).
+
+**On-policy** (COMA, MAPPO). The collector returns ``num_envs`` whole episodes; the algorithm learns
+from that batch once (its own epochs and minibatches) and it is dropped. No replay buffer.
 
 A run directory receives ``train.csv`` (one row per finished episode), ``eval.csv`` (one row per
 greedy evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
-``rollout.gif`` (a greedy episode of the final policy),
-``trajectories/`` (evaluation positions), ``checkpoint.pt`` and ``config.yaml``. A checkpoint holds
-weights, targets, optimisers, the replay buffer, the env state and every RNG stream, so
-``resume`` continues exactly: K more episodes after a resume equal episodes K+1.. of an unbroken run.
+``rollout.gif`` (a greedy episode of the final policy), ``trajectories/`` (evaluation positions),
+``checkpoint.pt`` and ``config.yaml``, whatever the algorithm. A checkpoint holds weights, targets,
+optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
+K more episodes after a resume equal episodes K+1.. of an unbroken run.
 """
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -26,29 +29,26 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.utils import unravel_key
 from torchrl.collectors import Collector
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType
 
-from ..analysis.episodes import step_quantities
+from ..algorithms import build_algorithm
 from ..analysis.plots import plot_heatmaps, plot_reward_curve
-from ..analysis.video import episode_frames, write_gif
 from ..runtime import tune_cpu_runtime
-from .builders import build_buffer, build_env, build_loss, build_optimisers
+from .accounting import TRAIN_COLUMNS, EpisodeAccounting
+from .builders import build_buffer, build_env
+from .checkpoints import buffer_state, read_checkpoint, restore_buffer, write_checkpoint
 from .config import RunConfig
+from .evaluation import EVAL_COLUMNS, evaluation_metrics, greedy_rollout, heatmap_positions, write_rollout_gif
 from .tables import CsvTable, rewind_logger
 
 __all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
-TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
-                 "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
-EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
-# entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
-
 
 class Trainer:
-    """Train DAMAC on a navigation scenario.
+    """Train any algorithm of :mod:`torchrl_damac.algorithms` on a navigation scenario.
 
     Args:
-        cfg: the validated run configuration.
+        cfg: the validated run configuration (``cfg.algo`` picks the algorithm).
         run_dir: where artifacts go (created).
         logger: an optional TorchRL logger (``CSVLogger``, ``WandbLogger``...) receiving the same scalars.
     """
@@ -66,23 +66,44 @@ class Trainer:
         self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
         self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
         self.scenario = self.env.base_env.scenario
-        self.steps_per_batch = cfg.steps_per_batch(self.scenario.max_steps)  # validated to divide it
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
-        self.loss = build_loss(cfg, self.scenario.n_agents, spec.shape[-1], n_actions)
-        self.actor = self.loss.actor_network
-        self.optimisers, self.target_updater = build_optimisers(cfg, self.loss)
-        self.buffer = build_buffer(cfg)
+        self.algorithm = build_algorithm(cfg.algo, self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
+        on_policy = self.algorithm.on_policy
+        # on-policy: whole episodes per batch; off-policy: short batches, validated to divide an episode
+        self.steps_per_batch = self.scenario.max_steps if on_policy else cfg.steps_per_batch(self.scenario.max_steps)
+        self.buffer = None if on_policy else build_buffer(cfg)
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
-        self._accum = None  # per-env sums over the running episodes
-        self._last_losses = {}
+        self.accounting = EpisodeAccounting(self.scenario)
         self.train_table = CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
         self.eval_table = CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
         self._stored_keys = None
         self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
         self._logger_skip_through = -1  # episodes the logger already holds (set on resume)
+        self._resume_rng = None
 
-    # ------------------------------------------------------------------ updates
+    # the algorithm's parts, under the names TorchRL users look for
+    @property
+    def loss(self):
+        return self.algorithm.loss
+
+    @property
+    def actor(self):
+        return self.algorithm.actor
+
+    @property
+    def optimisers(self) -> dict:
+        return self.algorithm.optimisers
+
+    @optimisers.setter
+    def optimisers(self, value: dict) -> None:
+        self.algorithm.optimisers = value
+
+    @property
+    def target_updater(self):
+        return getattr(self.algorithm, "target_updater", None)
+
+    # ------------------------------------------------------- off-policy updates
     def _update_cycles_due(self, env_steps_before: int, buffer_len_before: int, batch_shape) -> int:
         """Update cycles a collected batch ``[E, T]`` brings, counted per parallel step as MAAC does.
 
@@ -100,42 +121,21 @@ class Trainer:
         return int((crossed * filled).sum())
 
     def update(self) -> dict:
-        """One gradient step in Algorithm 1's order on one uniform batch.
-
-        The critic steps on eq. 2 first; the policies then step on eq. 3 with the *updated* critic on
-        the same batch (as MAAC's ``update_critic`` -> ``update_policies``); then ``SoftUpdate`` moves
-        both targets. ``DAMACLoss.forward`` computes both terms with the critic before its step, which
-        is a different update (a review measured a 24% relative difference in the actor gradient).
-        """
+        """One off-policy update on one uniform replay sample (rewards normalised if the algorithm
+        asks, then shaped by ``beta * lambda`` if lambda reaches it through the reward)."""
         sample = self.buffer.sample()
-        if self.cfg.algo.normalise_rewards:
+        if getattr(self.algorithm, "normalise_rewards", False):
             mean, std = self.reward_statistics()
             key = self._reward_key()
             reward = sample.get(key)  # [batch, n, 1]
             sample.set(key, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
-        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
-        self._step("critic", loss_qvalue, "qvalue_network_params")
-        loss_actor, actor_meta = self.loss.actor_loss(sample)
-        self._step("actor", loss_actor, "actor_network_params")
-        self.target_updater.step()
-        self.counters["updates"] += 1
-        return {"loss_actor": float(loss_actor.detach()), "loss_qvalue": float(loss_qvalue.detach()),
-                "td_error": float(critic_meta["td_error"].abs().mean()),
-                "advantage": float(actor_meta["advantage"].mean()),
-                "entropy": float(actor_meta["entropy"].mean())}
-
-    def _step(self, optimiser: str, loss: torch.Tensor, params: str) -> None:
-        """Backpropagate ``loss``, clip the gradient of ``self.loss.<params>`` if asked, step ``optimiser``."""
-        opt = self.optimisers[optimiser]
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        if self.cfg.algo.max_grad_norm is not None:
-            torch.nn.utils.clip_grad_norm_(list(getattr(self.loss, params).values(True, True)),
-                                           self.cfg.algo.max_grad_norm)
-        opt.step()
+        self.algorithm.shape_rewards(sample)  # the sample is a copy: the buffer keeps raw rewards
+        out = self.algorithm.update(sample)
+        self.counters["updates"] += out.get("gradient_steps", 1)
+        return out
 
     def _reward_key(self) -> tuple:
-        """The loss's reward key under ``"next"``, where transitions hold r_t."""
+        """The reward key under ``"next"``, where transitions hold r_t."""
         return unravel_key(("next", self.loss.tensor_keys.reward))
 
     def reward_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -150,69 +150,42 @@ class Trainer:
             # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
             # slots are exactly what it holds; _storage is the preallocated TensorDict behind it
             rewards = storage._storage.get(self._reward_key())[: len(storage)]  # [N, n, 1]
-            mean = rewards.mean(0)
-            std = rewards.std(0, correction=0).clamp_min(1e-8)
-            self._reward_stats = (mean, std)
+            self._reward_stats = (rewards.mean(0), rewards.std(0, correction=0).clamp_min(1e-8))
         return self._reward_stats
 
-    # --------------------------------------------------------------- collection
     def _store(self, batch: TensorDictBase) -> None:
         if self._stored_keys is None:
             wanted = set(self.loss.in_keys) if hasattr(self.loss, "in_keys") else None
+            if wanted is not None and self.algorithm.reward_shaping is not None:
+                wanted |= {unravel_key(("next", "agents", "lambda"))}
             keys = batch.keys(True, True)
             self._stored_keys = [k for k in keys if wanted is None or k in wanted]
         self.buffer.extend(batch.select(*self._stored_keys).reshape(-1))
         self._reward_stats = None
 
-    def _account(self, batch: TensorDictBase, losses: list[dict]) -> list[dict]:
-        """Add a batch ``[E, T]`` to the running episode sums; return one row per finished episode."""
-        q = step_quantities(batch, self.scenario.agent_radius, self.scenario.goal_radius)
-        sums = {k: v.sum(-1) for k, v in q.items() if k != "at_goal"}  # [E]
-        if self._accum is None:
-            self._accum = {k: torch.zeros_like(v) for k, v in sums.items()}
-        for k, v in sums.items():
-            self._accum[k] += v
-        if losses:
-            self._last_losses = {k: float(np.mean([d[k] for d in losses if k in d])) for k in losses[0]}
-        done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
-        if not bool(done.any()):
-            return []
-        steps = self.scenario.max_steps
-        rows = []
-        for e in torch.nonzero(done).flatten().tolist():
-            self.counters["episodes"] += 1
-            rows.append({
-                "episode": self.counters["episodes"], "env_steps": self.counters["env_steps"],
-                "updates": self.counters["updates"], "return": float(self._accum["reward"][e]),
-                "success": float(q["at_goal"][e, -1]), "collisions": float(self._accum["collisions"][e]),
-                "lambda": float(self._accum["lambda"][e] / steps) if "lambda" in self._accum else "",
-                "wall_time": self.counters["wall_time"], **self._last_losses,
-            })
-        for v in self._accum.values():
-            v[done] = 0
-        return rows
+    def _learn_off_policy(self, batch: TensorDictBase) -> list[dict]:
+        cycles = self._update_cycles_due(self.counters["env_steps"], len(self.buffer), batch.shape)
+        self._store(batch)
+        self.counters["env_steps"] += batch.numel()
+        return [self.update() for _ in range(cycles * self.cfg.train.updates_per_cycle)]
+
+    # -------------------------------------------------------- on-policy updates
+    def _learn_on_policy(self, batch: TensorDictBase) -> list[dict]:
+        """The algorithm learns from this batch of whole episodes ``[E, T]`` once."""
+        self.counters["env_steps"] += batch.numel()
+        data = self.algorithm.shape_rewards(batch.clone()) if self.algorithm.reward_shaping else batch
+        out = self.algorithm.update(data)
+        self.counters["updates"] += out.get("gradient_steps", 1)
+        return [out]
 
     # --------------------------------------------------------------- evaluation
     @torch.no_grad()
     def evaluate(self) -> dict:
-        """Greedy episodes on the fixed evaluation seeds; returns the metrics and the positions."""
-        env = self.eval_env
-        env.set_seed(self.cfg.train.eval_seed)
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            data = env.rollout(self.scenario.max_steps, self.actor, break_when_any_done=False)
-        q = step_quantities(data, self.scenario.agent_radius, self.scenario.goal_radius)
-        returns = q["reward"].sum(-1)  # [E]
-        metrics = {
-            "episode": self.counters["episodes"], "env_steps": self.counters["env_steps"],
-            "updates": self.counters["updates"], "return": float(returns.mean()),
-            "return_std": float(returns.std()) if returns.numel() > 1 else 0.0,
-            "success": float(q["at_goal"][:, -1].mean()), "collisions": float(q["collisions"].sum(-1).mean()),
-            "lambda": float(q["lambda"].mean()) if "lambda" in q else "",
-        }
-        n_heat = min(self.cfg.train.heatmap_episodes, data.shape[0])
-        positions = data.get(("next", "agents", "position"))[:n_heat].cpu().numpy()
+        """Greedy episodes on the fixed evaluation seeds; saves their positions for the heatmaps."""
+        data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
+        positions = heatmap_positions(data, self.cfg.train.heatmap_episodes)
         np.save(self.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
-        return metrics
+        return evaluation_metrics(data, self.scenario, self.counters)
 
     # -------------------------------------------------------------- checkpoints
     def checkpoint_path(self) -> Path:
@@ -220,49 +193,35 @@ class Trainer:
 
     def save_checkpoint(self) -> Path:
         """Write everything needed to continue exactly, atomically (a crash keeps the previous one)."""
+        algo_state = self.algorithm.state_dict()
         state = {
             "config": dataclasses.asdict(self.cfg),
             "counters": dict(self.counters),
-            "loss": self.loss.state_dict(),
-            "optimisers": {k: o.state_dict() for k, o in self.optimisers.items()},
+            "loss": algo_state["loss"],
+            "optimisers": algo_state["optimisers"],
+            "algorithm": algo_state["extra"],
             "env": self.env.base_env.snapshot(),
-            "accum": self._accum,
-            "last_losses": self._last_losses,
+            **self.accounting.state_dict(),
             "torch_rng": torch.get_rng_state(),
-            "buffer": None,
+            "buffer": buffer_state(self.buffer) if self.cfg.train.checkpoint_buffer else None,
         }
-        if self.cfg.train.checkpoint_buffer and len(self.buffer):
-            storage = self.buffer.storage
-            state["buffer"] = {"data": storage[: len(storage)].clone(), "writer": self.buffer._writer.state_dict()}
-        path = self.checkpoint_path()
-        tmp = path.with_suffix(".tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-        return path
+        return write_checkpoint(state, self.checkpoint_path())
 
     def load_policy(self, path) -> None:
         """Only the networks (and targets) of a checkpoint: for figures and evaluation, not to continue."""
-        self.loss.load_state_dict(torch.load(path, mmap=True, weights_only=False, map_location="cpu")["loss"])
+        self.loss.load_state_dict(read_checkpoint(path, mmap=True)["loss"])
 
     def load_checkpoint(self, path) -> None:
         """Restore a :meth:`save_checkpoint`; drops metric rows logged after it."""
-        path = Path(path)
-        if path.is_dir():
-            path = path / "checkpoint.pt"
-        if not path.exists():
-            raise FileNotFoundError(f"resume={str(path)!r}: no checkpoint there (expected a run directory "
-                                    f"holding checkpoint.pt, or the file itself)")
-        state = torch.load(path, weights_only=False)
-        self.loss.load_state_dict(state["loss"])
-        for k, o in self.optimisers.items():
-            o.load_state_dict(state["optimisers"][k])
+        state = read_checkpoint(path)
+        self.algorithm.load_state_dict({"loss": state["loss"], "optimisers": state["optimisers"],
+                                        "extra": state.get("algorithm")})
         self.counters = dict(state["counters"])
+        self.algorithm.set_env_steps(self.counters["env_steps"])
         self.env.base_env.restore(state["env"])
-        self._accum = state["accum"]
-        self._last_losses = state["last_losses"]
-        if state["buffer"] is not None:
-            self.buffer.extend(state["buffer"]["data"])
-            self.buffer._writer.load_state_dict(state["buffer"]["writer"])
+        self.accounting.load_state_dict(state)
+        if self.buffer is not None:
+            restore_buffer(self.buffer, state["buffer"])
         self._resume_rng = state["torch_rng"]
         episode = self.counters["episodes"]
         logged_through = max(self.train_table.last_episode(), self.eval_table.last_episode())
@@ -278,34 +237,38 @@ class Trainer:
             if k != "episode" and isinstance(v, (int, float)):
                 self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
 
+    def _record_evaluation(self) -> dict:
+        metrics = self.evaluate()
+        self._log("eval", metrics)  # the logger first: it never lacks a row the tables hold
+        self.eval_table.append(metrics)
+        return metrics
+
     def train(self) -> dict:
         """Run until ``train.episodes`` episodes; returns the last evaluation's metrics."""
         cfg, t = self.cfg, self.cfg.train
-        E = cfg.env.num_envs
+        learn = self._learn_on_policy if self.algorithm.on_policy else self._learn_off_policy
         collector = Collector(
-            self.env, self.actor, frames_per_batch=E * self.steps_per_batch, total_frames=-1,
+            self.env, self.actor, frames_per_batch=cfg.env.num_envs * self.steps_per_batch, total_frames=-1,
             exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
         )
-        if getattr(self, "_resume_rng", None) is not None:
+        if self._resume_rng is not None:
             torch.set_rng_state(self._resume_rng)  # after the collector's construction, which may draw
-        progress = _progress(t.progress, t.episodes, self.counters["episodes"], f"{self.scenario.name} beta={cfg.algo.beta}")
+        desc = f"{cfg.algo.name} {self.scenario.name} beta={cfg.algo.beta}"
+        progress = _progress(t.progress, t.episodes, self.counters["episodes"], desc)
         last_eval, next_eval, next_ckpt = None, self._next_multiple(t.eval_every), self._next_multiple(t.checkpoint_every)
         start = time.perf_counter() - self.counters["wall_time"]
         if self.counters["episodes"] == 0:  # the untrained policy: the curve's start and heatmap (a)
-            last_eval = self.evaluate()
-            self._log("eval", last_eval)  # the logger first: it never lacks a row the tables hold
-            self.eval_table.append(last_eval)
+            last_eval = self._record_evaluation()
+        self.algorithm.set_env_steps(self.counters["env_steps"])
         it = iter(collector)
         try:
             while self.counters["episodes"] < t.episodes:
                 with torch.no_grad():
                     batch = next(it)
-                cycles = self._update_cycles_due(self.counters["env_steps"], len(self.buffer), batch.shape)
-                self._store(batch)
-                self.counters["env_steps"] += batch.numel()
-                losses = [self.update() for _ in range(cycles * t.updates_per_cycle)]
+                losses = learn(batch)
+                self.algorithm.set_env_steps(self.counters["env_steps"])  # schedules for the next batch
                 self.counters["wall_time"] = time.perf_counter() - start
-                rows = self._account(batch, losses)
+                rows = self.accounting.add(batch, losses, self.counters)
                 for row in rows:
                     self._log("train", row)
                     self.train_table.append(row)
@@ -319,9 +282,7 @@ class Trainer:
                                      refresh=False)
                 finished = episodes >= t.episodes
                 if finished or (t.eval_every and episodes >= next_eval):
-                    last_eval = self.evaluate()
-                    self._log("eval", last_eval)
-                    self.eval_table.append(last_eval)
+                    last_eval = self._record_evaluation()
                     next_eval = self._next_multiple(t.eval_every)
                 if finished or (t.checkpoint_every and episodes >= next_ckpt):
                     self.save_checkpoint()
@@ -337,9 +298,10 @@ class Trainer:
             return 1 << 62
         return (self.counters["episodes"] // every + 1) * every
 
+    # ----------------------------------------------------------------- figures
     def write_figures(self) -> None:
         """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy)."""
-        title = f"DAMAC on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={self.cfg.seed}"
+        title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={self.cfg.seed}"
         plot_reward_curve(self.train_table.read(), self.eval_table.read(), self.run_dir / "reward_curve.png", title)
         files = sorted((self.run_dir / "trajectories").glob("eval_*.npy"))
         if files:
@@ -354,16 +316,8 @@ class Trainer:
     @torch.no_grad()
     def write_rollout_gif(self, path=None, frames: int = 100) -> Path:
         """``rollout.gif``: the first greedy evaluation episode of the current policy, about ``frames`` frames."""
-        env, steps = self.eval_env, self.scenario.max_steps
-        env.set_seed(self.cfg.train.eval_seed)
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            data = env.rollout(steps, self.actor, break_when_any_done=False)
-        first = data[0]  # [T] of the first evaluation env
-        positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
-        goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
-        images = episode_frames(self.scenario, positions.cpu().numpy(), goals.cpu().numpy(),
-                                every=max(1, steps // frames))
-        return write_gif(images, path or self.run_dir / "rollout.gif")
+        data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
+        return write_rollout_gif(self.scenario, data, path or self.run_dir / "rollout.gif", frames)
 
 
 def _distinct_stages(n_evaluations: int) -> list[tuple[str, int]]:

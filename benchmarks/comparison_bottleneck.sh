@@ -1,0 +1,43 @@
+#!/usr/bin/env bash
+# The first comparison (issue: baselines): every algorithm at beta = 0 and beta = 1 on Bottleneck, at
+# the paper's schedule (experiment=paper: 8 rollouts; off-policy: buffer 1e6, batch 1024, 4 updates per
+# 100 env steps), EPISODES episodes (default 1000), seeds SEEDS (default "0 1"), evaluated greedily
+# every 50 episodes on the same 8 fixed seeds. All runs in parallel, one torch thread each.
+# ALGOS (default "damac maac maddpg coma mappo"); EXTRA_<algo>: more overrides for one algorithm
+# (default for damac: algo.entropy_coeff=0.01, the setting of benchmarks/results/learning_algorithm1).
+# Results: $OUT/<algo>_beta<b>_seed<s>/ (default OUT=benchmarks/results/comparison).
+# Restartable: a finished run is skipped, an unfinished one resumes exactly from its checkpoint.
+# Then: python benchmarks/comparison_report.py "$OUT"
+set -euo pipefail
+cd "$(dirname "$0")/.."
+EPISODES="${EPISODES:-1000}"
+SEEDS="${SEEDS:-0 1}"
+OUT="${OUT:-benchmarks/results/comparison}"
+ALGOS="${ALGOS:-damac maac maddpg coma mappo}"
+EXTRA_damac="${EXTRA_damac:-algo.entropy_coeff=0.01}"
+mkdir -p "$OUT"
+for algo in $ALGOS; do
+  extra_var="EXTRA_${algo}"
+  extra="${!extra_var:-}"
+  for seed in $SEEDS; do
+    for beta in ${BETAS:-0.0 1.0}; do
+      run="${algo}_beta${beta}_seed${seed}"
+      dir="$OUT/$run"
+      done_episodes=0
+      [ -f "$dir/train.csv" ] && done_episodes=$(( $(wc -l < "$dir/train.csv") - 1 ))
+      if [ "$done_episodes" -ge "$EPISODES" ]; then
+        echo "$run: finished ($done_episodes episodes), skipped"
+        continue
+      fi
+      if [ -f "$dir/checkpoint.pt" ]; then
+        echo "$run: resuming from its checkpoint"
+        args=(resume="$dir" train.episodes=$EPISODES)
+      else
+        args=(env=bottleneck experiment=paper algo=$algo algo.beta=$beta seed=$seed train.episodes=$EPISODES
+              train.eval_every=50 train.checkpoint_every=250 train.progress=false logger=none $extra)
+      fi
+      python -m torchrl_damac.train "${args[@]}" hydra.run.dir="$dir" >> "$dir.log" 2>&1 &
+    done
+  done
+done
+wait

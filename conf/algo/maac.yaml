@@ -1,0 +1,26 @@
+# MAAC (Iqbal and Sha, ICML 2019): DAMACLoss on the attention critic with MAAC's details.
+# Values from the reference implementation's main.py (shariqiqbal2810/MAAC) unless noted; the
+# paper's DAMAC shares them. off-policy: the replay schedule is train.*.
+defaults:
+  - maac_schema
+name: maac
+beta: 0.0               # MAAC has no lambda; algo.beta=1 is "MAAC + lambda", through the loss as in DAMAC
+lambda_reading: next    # as DAMAC, when beta > 0
+lambda_in_actor: true   # as DAMAC, when beta > 0
+entropy_coeff: 0.01     # reference: 1 / reward_scale, reward_scale = 100
+entropy_in_target: true # reference: soft value target (- log pi_target(a') / reward_scale)
+gamma: 0.99             # reference
+tau: 0.001              # reference
+lr_actor: 0.001         # reference: pi_lr
+lr_critic: 0.001        # reference: q_lr
+hidden: 128             # reference: pol_hidden_dim = critic_hidden_dim = 128 (attention dim 128)
+depth: 2                # ours: the actor's 2 hidden layers (reference: 2)
+share_params: false     # reference: one policy per agent
+heads: 4                # reference: attend_heads
+attention_reg_coeff: 0.001  # reference: 1e-3 * mean(attention logit^2)
+logits_reg_coeff: 0.001     # reference: 1e-3 * mean(policy logits^2)
+input_norm: true        # reference: BatchNorm1d(affine=False) on the critic's inputs (policies' input norm: not done, see maac.py)
+normalise_rewards: true # reference: rewards normalised per agent by the buffer's mean and std
+max_grad_norm: 0.5      # reference: policies' gradient clip
+critic_max_grad_norm: null  # null: reference's 10 * n_agents
+critic_weight_decay: 0.001  # reference: critic Adam weight_decay

@@ -1,0 +1,207 @@
+"""The algorithm interface: what a method declares and how the training loops drive it.
+
+An :class:`Algorithm` owns a TorchRL loss, its optimisers and its target updates. It declares
+whether it learns on-policy (each collected batch of whole episodes is used once, then dropped) or
+off-policy (transitions go to a replay buffer the loop samples from), and it implements one
+``update``: a gradient step on a replay sample, or the whole learning phase on one fresh batch. The
+loops in :mod:`torchrl_damac.train` call only this interface and never name a method, as
+BenchMARL's ``Algorithm`` classes are used by its ``Experiment``.
+
+"+ lambda" (the paper's domain knowledge) is one knob, ``beta``, for every algorithm:
+algorithms with ``lambda_through_loss = True`` (DAMAC, MAAC) hand it to their loss (eq. 2-3);
+the others get their training rewards shaped by :class:`~torchrl_damac.domain.LambdaRewardShaping`,
+``r_i + beta * lambda_i(o_{t+1})`` (paper eq. 4). The environment, and so the logged and evaluated
+returns, are the same for every algorithm: shaping touches only the batches a loss learns from.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Optional
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.objectives import LossModule
+
+from ..domain import LambdaRewardShaping
+
+__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic"]
+
+
+@dataclass
+class AlgoConfig:
+    """Settings every algorithm has (the paper's shared settings, section V-A, as defaults)."""
+
+    name: str = "damac"
+    beta: float = 1.0  # weight of the utility lambda; 0 = the method without domain knowledge
+    gamma: float = 0.99
+    lr_actor: float = 1e-3
+    lr_critic: float = 1e-3
+    hidden: int = 128  # width of the 2 hidden layers
+    depth: int = 2
+    share_params: bool = False  # one actor / critic for all agents instead of one each
+    max_grad_norm: Optional[float] = None  # clip the actor's (and, unless critic_max_grad_norm, the critic's) gradient
+    critic_max_grad_norm: Optional[float] = None  # clip the critic's gradient; None: max_grad_norm
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the first bad value (subclasses extend it)."""
+        def positive(key):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0")
+
+        if not (isinstance(self.beta, (int, float)) and math.isfinite(self.beta) and self.beta >= 0):
+            raise ValueError(f"config algo.beta={self.beta!r} is not allowed: beta must be >= 0 "
+                             "(0 recovers plain MARL)")
+        if not 0 <= self.gamma <= 1:
+            raise ValueError(f"config algo.gamma={self.gamma!r} is not allowed: must be in [0, 1]")
+        for key in ("lr_actor", "lr_critic", "hidden", "depth"):
+            positive(key)
+        if getattr(self, "entropy_coeff", 0.0) < 0:
+            raise ValueError(f"config algo.entropy_coeff={self.entropy_coeff!r} is not allowed: must be >= 0")
+        if hasattr(self, "tau") and not 0 < self.tau <= 1:
+            raise ValueError(f"config algo.tau={self.tau!r} is not allowed: must be in (0, 1]")
+        for key in ("max_grad_norm", "critic_max_grad_norm"):
+            if getattr(self, key) is not None and not getattr(self, key) > 0:
+                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0 or null")
+
+
+class Algorithm:
+    """A method behind the training loops.
+
+    Subclasses set the class attributes, build ``self.loss`` (a TorchRL ``LossModule``),
+    ``self.actor`` (the decentralised policy the collector runs: sampling under
+    ``ExplorationType.RANDOM``, greedy under ``DETERMINISTIC``) and ``self.optimisers``, and
+    implement :meth:`update`.
+
+    Args:
+        cfg: the algorithm's config (a subclass of :class:`AlgoConfig`).
+        n_agents, obs_dim, n_actions: the environment's sizes.
+        device: where the networks live.
+    """
+
+    config_class: ClassVar[type] = AlgoConfig
+    #: True: each collected batch (whole episodes) is learnt from once and dropped; False: replay
+    on_policy: ClassVar[bool] = False
+    #: True: beta enters the loss (DAMAC, MAAC); False: the training rewards are shaped by beta * lambda
+    lambda_through_loss: ClassVar[bool] = False
+    #: one line for logs and plots
+    title: ClassVar[str] = ""
+
+    loss: LossModule
+    actor: torch.nn.Module
+    optimisers: dict
+
+    def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu"):
+        cfg.validate()
+        self.cfg = cfg
+        self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions
+        self.device = torch.device(device)
+        self.reward_shaping = (LambdaRewardShaping(beta=float(cfg.beta))
+                               if cfg.beta > 0 and not self.lambda_through_loss else None)
+        self.env_steps = 0  # what the loops have collected so far (schedules read it)
+
+    # ------------------------------------------------------------ the interface
+    def update(self, data: TensorDictBase) -> dict:
+        """Learn from ``data``; return float diagnostics (``gradient_steps``: the optimiser steps taken).
+
+        Off-policy: ``data`` is one replay sample ``[batch]``. On-policy: one fresh batch of whole
+        episodes ``[num_envs, T]``.
+        """
+        raise NotImplementedError
+
+    def shape_rewards(self, data: TensorDictBase) -> TensorDictBase:
+        """``data`` with ``r_i + beta * lambda_i`` when lambda reaches this method through its reward
+        (in place on ``data``, which must be a batch the loss owns, not the replay storage)."""
+        if self.reward_shaping is not None:
+            self.reward_shaping(data)
+        return data
+
+    def set_env_steps(self, env_steps: int) -> None:
+        """Tell the algorithm how far the run is (env steps across rollouts) before it collects more."""
+        self.env_steps = int(env_steps)
+
+    def state_dict(self) -> dict:
+        return {"loss": self.loss.state_dict(), "optimisers": {k: o.state_dict() for k, o in self.optimisers.items()},
+                "extra": self._extra_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.loss.load_state_dict(state["loss"])
+        for k, o in self.optimisers.items():
+            o.load_state_dict(state["optimisers"][k])
+        self._load_extra_state(state.get("extra") or {})
+
+    def _extra_state(self) -> dict:
+        return {"env_steps": self.env_steps}
+
+    def _load_extra_state(self, extra: dict) -> None:
+        self.set_env_steps(extra.get("env_steps", 0))
+
+    # --------------------------------------------------------------- helpers
+    def _adam(self, params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
+        return torch.optim.Adam(list(params), lr=lr, weight_decay=weight_decay,
+                                fused=self.device.type in ("cpu", "cuda"))
+
+    def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float]) -> float:
+        """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set, step; returns the
+        gradient norm before clipping (``nan`` when not clipped)."""
+        opt = self.optimisers[optimiser]
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        norm = float("nan")
+        if max_norm is not None:
+            norm = float(torch.nn.utils.clip_grad_norm_(list(params), max_norm))
+        opt.step()
+        return norm
+
+    @property
+    def critic_max_grad_norm(self) -> Optional[float]:
+        c = self.cfg
+        return c.critic_max_grad_norm if c.critic_max_grad_norm is not None else c.max_grad_norm
+
+
+class OffPolicyActorCritic(Algorithm):
+    """An off-policy actor-critic loss with ``qvalue_loss`` and ``actor_loss`` (DAMAC, MAAC, MADDPG),
+    updated in Algorithm 1's order: the critic steps first, the policies then step with the *updated*
+    critic on the same sample, then ``SoftUpdate`` moves both targets."""
+
+    on_policy = False
+    #: MAAC's reward normalisation of every replay sample (read by the off-policy loop)
+    normalise_rewards: bool = False
+
+    def __init__(self, cfg, n_agents, obs_dim, n_actions, device="cpu"):
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
+        self.loss = self._build_loss()
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.optimisers = self.make_optimisers()
+        from torchrl.objectives import SoftUpdate
+
+        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+
+    def make_optimisers(self) -> dict:
+        """Adam for the policies and for the critics (the paper: lr 1e-3 each)."""
+        c = self.cfg
+        return {"actor": self._adam(self.loss.actor_network_params.values(True, True), c.lr_actor),
+                "critic": self._adam(self.loss.qvalue_network_params.values(True, True), c.lr_critic,
+                                     weight_decay=self._critic_weight_decay())}
+
+    def _build_loss(self) -> LossModule:
+        raise NotImplementedError
+
+    def _critic_weight_decay(self) -> float:
+        return 0.0
+
+    def update(self, sample: TensorDictBase) -> dict:
+        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
+        self._step("critic", loss_qvalue, self.loss.qvalue_network_params.values(True, True),
+                   self.critic_max_grad_norm)
+        loss_actor, actor_meta = self.loss.actor_loss(sample)
+        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm)
+        self.target_updater.step()
+        out = {"gradient_steps": 1, "loss_actor": float(loss_actor.detach()),
+               "loss_qvalue": float(loss_qvalue.detach()),
+               "td_error": float(critic_meta["td_error"].abs().mean())}
+        if "advantage" in actor_meta:
+            out["advantage"] = float(actor_meta["advantage"].mean())
+        if "entropy" in actor_meta:
+            out["entropy"] = float(actor_meta["entropy"].mean())
+        return out

@@ -1,0 +1,61 @@
+"""DAMAC (Saeed, Cullen, Erfani and Alpcan, IJCNN 2021): :class:`~torchrl_damac.DAMACLoss` on the MLP
+counterfactual critic, off-policy, with the paper's hyperparameters (section V-A)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..modules import make_actor, make_critic
+from ..objectives import DAMACLoss
+from .base import AlgoConfig, OffPolicyActorCritic
+
+__all__ = ["Damac", "DamacConfig"]
+
+
+@dataclass
+class DamacConfig(AlgoConfig):
+    """DAMAC's hyperparameters (``conf/algo/damac.yaml`` says where each comes from)."""
+
+    name: str = "damac"
+    lambda_reading: str = "next"  # next: lambda(o_{t+1}) | current: lambda(o_t)
+    lambda_in_actor: bool = True  # beta * lambda in the actor's weight as eq. 3 (false: critic only)
+    entropy_coeff: float = 0.0
+    entropy_in_target: bool = True  # add entropy_coeff * H(pi_target(o')) to the bootstrap (soft value, MAAC)
+    tau: float = 1e-3  # soft target update of critic and policy
+    # MAAC's reward normalisation: every sampled r_i becomes (r_i - mean_i) / std_i over the replay
+    # buffer's stored rewards of agent i; beta * lambda is added unnormalised by the loss
+    normalise_rewards: bool = False
+
+    def validate(self) -> None:
+        super().validate()
+        if self.lambda_reading not in ("next", "current"):
+            raise ValueError(f"config algo.lambda_reading={self.lambda_reading!r} is not allowed: next or current")
+
+
+class Damac(OffPolicyActorCritic):
+    """DAMAC: decentralised actors, the MLP counterfactual critic, ``beta * lambda`` in eq. 2-3."""
+
+    config_class = DamacConfig
+    lambda_through_loss = True
+    title = "DAMAC"
+
+    def __init__(self, cfg: DamacConfig, n_agents, obs_dim, n_actions, device="cpu"):
+        self.normalise_rewards = cfg.normalise_rewards
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
+        self.actor = self.loss.actor_network
+
+    def _networks(self) -> dict:
+        c = self.cfg
+        return dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device)
+
+    def _build_critic(self):
+        return make_critic(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
+
+    def _loss_options(self) -> dict:
+        return {}
+
+    def _build_loss(self) -> DAMACLoss:
+        c = self.cfg
+        actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
+        return DAMACLoss(actor, self._build_critic(), beta=c.beta, lambda_reading=c.lambda_reading,
+                         lambda_in_actor=c.lambda_in_actor, entropy_coeff=c.entropy_coeff,
+                         entropy_in_target=c.entropy_in_target, **self._loss_options())

@@ -1,0 +1,49 @@
+"""Discrete MADDPG (Lowe et al., "Multi-Agent Actor-Critic for Mixed Cooperative-Competitive
+Environments", NeurIPS 2017), as maddpg-pytorch runs it on MPE: :class:`~torchrl_damac.MADDPGLoss`."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from ..modules import make_actor, make_maddpg_critic
+from ..objectives import MADDPGLoss
+from .base import AlgoConfig, OffPolicyActorCritic
+
+__all__ = ["Maddpg", "MaddpgConfig"]
+
+
+@dataclass
+class MaddpgConfig(AlgoConfig):
+    """Discrete MADDPG's hyperparameters (``conf/algo/maddpg.yaml``)."""
+
+    name: str = "maddpg"
+    tau: float = 1e-3  # the paper's shared setting (maddpg-pytorch: 0.01)
+    logits_reg_coeff: float = 1e-3  # maddpg-pytorch's 1e-3 * mean(logits^2)
+    temperature: float = 1.0  # Gumbel-softmax temperature
+    max_grad_norm: Optional[float] = 0.5  # maddpg-pytorch clips both networks at 0.5
+
+    def validate(self) -> None:
+        super().validate()
+        if self.logits_reg_coeff < 0:
+            raise ValueError(f"config algo.logits_reg_coeff={self.logits_reg_coeff!r} is not allowed: must be >= 0")
+        if not self.temperature > 0:
+            raise ValueError(f"config algo.temperature={self.temperature!r} is not allowed: must be > 0")
+
+
+class Maddpg(OffPolicyActorCritic):
+    """Discrete MADDPG: straight-through Gumbel actors, per-agent critics on all observations and all
+    one-hot actions. Rollouts sample the policies' softmax (the Gumbel-max sample's distribution);
+    ``beta`` shapes the training rewards."""
+
+    config_class = MaddpgConfig
+    title = "MADDPG"
+
+    def _build_loss(self) -> MADDPGLoss:
+        c = self.cfg
+        self.actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, share_params=c.share_params,
+                                num_cells=c.hidden, depth=c.depth, device=self.device)
+        critic = make_maddpg_critic(self.n_agents, self.obs_dim, self.n_actions, num_cells=c.hidden,
+                                    depth=c.depth, device=self.device)
+        # the loss takes the logits module; the collector runs the whole actor on the same parameters
+        return MADDPGLoss(self.actor.module[0], critic, logits_reg_coeff=c.logits_reg_coeff,
+                          temperature=c.temperature)

@@ -1,0 +1,62 @@
+"""Per-episode bookkeeping of the collected batches: the rows of train.csv."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+
+from ..analysis.episodes import step_quantities
+
+__all__ = ["EpisodeAccounting", "TRAIN_COLUMNS"]
+
+TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
+                 "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
+# entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
+
+
+class EpisodeAccounting:
+    """Running per-env sums over the episodes in progress; one row per finished episode.
+
+    Returns are the environment's own rewards (``("next", "agents", "reward")`` of the collected data,
+    never a shaped copy), so every algorithm is logged on the same scale.
+    """
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+        self.sums = None  # {quantity: [E]} over the running episodes
+        self.last_losses: dict = {}
+
+    def add(self, batch: TensorDictBase, losses: list[dict], counters: dict) -> list[dict]:
+        """Add a batch ``[E, T]``; count and return the episodes that ended on its last step."""
+        sc = self.scenario
+        q = step_quantities(batch, sc.agent_radius, sc.goal_radius)
+        sums = {k: v.sum(-1) for k, v in q.items() if k != "at_goal"}  # [E]
+        if self.sums is None:
+            self.sums = {k: torch.zeros_like(v) for k, v in sums.items()}
+        for k, v in sums.items():
+            self.sums[k] += v
+        if losses:
+            keys = [k for k in losses[0] if k != "gradient_steps"]
+            self.last_losses = {k: float(np.mean([d[k] for d in losses if k in d])) for k in keys}
+        done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
+        if not bool(done.any()):
+            return []
+        rows = []
+        for e in torch.nonzero(done).flatten().tolist():
+            counters["episodes"] += 1
+            rows.append({
+                "episode": counters["episodes"], "env_steps": counters["env_steps"], "updates": counters["updates"],
+                "return": float(self.sums["reward"][e]), "success": float(q["at_goal"][e, -1]),
+                "collisions": float(self.sums["collisions"][e]),
+                "lambda": float(self.sums["lambda"][e] / sc.max_steps) if "lambda" in self.sums else "",
+                "wall_time": counters["wall_time"], **self.last_losses,
+            })
+        for v in self.sums.values():
+            v[done] = 0
+        return rows
+
+    def state_dict(self) -> dict:
+        return {"accum": self.sums, "last_losses": self.last_losses}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.sums, self.last_losses = state["accum"], state["last_losses"]

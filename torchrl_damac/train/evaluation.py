@@ -1,0 +1,52 @@
+"""Greedy evaluation on fixed seeds, the same for every algorithm: metrics, heatmap positions, the GIF."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from ..analysis.episodes import step_quantities
+from ..analysis.video import episode_frames, write_gif
+
+__all__ = ["EVAL_COLUMNS", "evaluation_metrics", "greedy_rollout", "write_rollout_gif"]
+
+EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
+
+
+@torch.no_grad()
+def greedy_rollout(env, policy, steps: int, seed: int) -> TensorDictBase:
+    """One greedy (argmax) episode per evaluation env from the fixed ``seed``: a ``[E, steps]`` rollout."""
+    env.set_seed(seed)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        return env.rollout(steps, policy, break_when_any_done=False)
+
+
+def evaluation_metrics(data: TensorDictBase, scenario, counters: dict) -> dict:
+    """The eval.csv row of a greedy rollout ``[E, T]``: mean return (its std over episodes), success
+    (agents at their goal at the end), collisions per episode, mean lambda."""
+    q = step_quantities(data, scenario.agent_radius, scenario.goal_radius)
+    returns = q["reward"].sum(-1)  # [E]
+    return {
+        "episode": counters["episodes"], "env_steps": counters["env_steps"], "updates": counters["updates"],
+        "return": float(returns.mean()), "return_std": float(returns.std()) if returns.numel() > 1 else 0.0,
+        "success": float(q["at_goal"][:, -1].mean()), "collisions": float(q["collisions"].sum(-1).mean()),
+        "lambda": float(q["lambda"].mean()) if "lambda" in q else "",
+    }
+
+
+def write_rollout_gif(scenario, data: TensorDictBase, path: Path, frames: int = 100) -> Path:
+    """A GIF of the first episode of a rollout ``[E, T]``, about ``frames`` frames."""
+    first = data[0]  # [T]
+    steps = first.shape[0]
+    positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
+    goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
+    images = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy(), every=max(1, steps // frames))
+    return write_gif(images, path)
+
+
+def heatmap_positions(data: TensorDictBase, episodes: int) -> np.ndarray:
+    """Positions ``[min(episodes, E), T, n, 2]`` of a rollout's first episodes, for the heatmaps."""
+    return data.get(("next", "agents", "position"))[: min(episodes, data.shape[0])].cpu().numpy()
