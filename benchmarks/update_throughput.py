@@ -25,6 +25,17 @@ Each (threads, runtime) configuration runs in a fresh process. ``runtime=tuned``
 minor page faults while timing.
 
 Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2] [--runtime tuned default]``.
+
+**Per algorithm** (``--algorithms``): one row per method of :mod:`torchrl_damac.algorithms` and map
+(3 and 6 agents), one thread, tuned runtime, batch 1024, each method's own update through the
+``Algorithm`` interface: DAMAC, MAAC and MADDPG one off-policy update (critic step, policy step with
+the updated critic, ``SoftUpdate``) on one replay sample; COMA one critic step and one policy step on
+1024 transitions of collected episodes (TD(lambda) targets computed once per batch, not timed);
+MAPPO one clipped-PPO minibatch step (actor and critic, one Adam) on 1024 transitions (GAE computed
+once per batch, not timed). With ``--maac-dir DIR`` (a checkout of shariqiqbal2810/MAAC outside this
+repository) the same run also times MAAC's reference code through ``benchmarks/maac_reference_harness.py``
+in a child process (its ``update_critic`` + ``update_policies`` + ``update_all_targets``, sampling
+excluded, one thread), and the MAAC rows print our speed-up over it.
 """
 from __future__ import annotations
 
@@ -219,6 +230,90 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
     return rows
 
 
+def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int):
+    """A zero-argument function running one update of algorithm ``name`` (see the module docstring)."""
+    from torchrl_damac.algorithms import ALGORITHMS, build_algorithm
+
+    cls = ALGORITHMS[name]
+    algo = build_algorithm(cls.config_class(beta=1.0), n_agents, obs_dim, N_ACTIONS)
+    if not algo.on_policy:
+        batch = make_batch(batch_size, n_agents, obs_dim)
+        if algo.reward_shaping is not None:
+            algo.shape_rewards(batch)
+        return lambda: algo.update(batch)
+    episodes = 8  # collected episodes [8, batch / 8], flattened: the on-policy minibatch of 1024
+    data = make_batch(batch_size, n_agents, obs_dim).reshape(episodes, batch_size // episodes)
+    with torch.no_grad():
+        data.update(algo.actor(data.select(("agents", "observation"))))  # logits, log-probs of the actions
+        data.set(("agents", "action"), make_batch(batch_size, n_agents, obs_dim, seed=1)["agents", "action"]
+                 .reshape(episodes, -1, n_agents))
+    loss = algo.loss
+    if name == "coma":
+        loss.compute_value_target(data)
+        flat = data.reshape(-1)
+
+        def coma_step():
+            q_loss, _ = loss.qvalue_loss(flat)
+            algo._step("critic", q_loss, loss.qvalue_network_params.values(True, True), algo.critic_max_grad_norm)
+            a_loss, _ = loss.actor_loss(flat)
+            algo._step("actor", a_loss, loss.actor_network_params.values(True, True), algo.cfg.max_grad_norm)
+        return coma_step
+    with torch.no_grad():
+        loss.value_estimator(data, params=loss.critic_network_params, target_params=loss.target_critic_network_params)
+    flat, params = data.reshape(-1), list(loss.parameters())
+
+    def ppo_step():
+        out = loss(flat)
+        algo._step("actor_critic", out["loss_objective"] + out["loss_critic"] + out["loss_entropy"], params,
+                   algo.cfg.max_grad_norm)
+    return ppo_step
+
+
+def measure_algorithms(seconds: float, batch_size: int) -> list[dict]:
+    """One row per (algorithm, map), one thread, tuned runtime, in this process."""
+    from torchrl_damac.algorithms import ALGORITHMS
+
+    torch.set_num_threads(1)
+    tune_cpu_runtime()
+    rows = []
+    for name in ALGORITHMS:
+        for scenario, n, obs_dim in SIZES:
+            torch.manual_seed(0)
+            update = algorithm_update(name, n, obs_dim, batch_size)
+            update()  # steady state: the first step also creates Adam's state
+            rows.append({"algorithm": name, "scenario": scenario, "agents": n, "ups": rate(update, seconds)})
+    return rows
+
+
+def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
+    """updates/s of MAAC's reference code per agent count, each size in a fresh child process."""
+    harness = os.path.join(os.path.dirname(os.path.abspath(__file__)), "maac_reference_harness.py")
+    out = {}
+    for _, n, obs_dim in SIZES:
+        cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
+               "--batch-size", str(batch_size), "--seconds", str(seconds)]
+        line = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
+        out[n] = json.loads(line)["updates_per_s"]
+    return out
+
+
+def main_algorithms(args) -> None:
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, "
+          f"load average before: {load}\n")
+    cmd = [sys.executable, __file__, "--child-algorithms", "--seconds", str(args.seconds),
+           "--batch-size", str(args.batch_size)]
+    rows = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+    reference = maac_reference(args.maac_dir, args.seconds, args.batch_size) if args.maac_dir else {}
+    print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
+    print("| algorithm | scenario | agents | updates/s | ms/update | MAAC reference updates/s (same run) | ours / reference |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        ref = reference.get(r["agents"]) if r["algorithm"] == "maac" else None
+        ref_cells = f"{ref:.1f} | {r['ups'] / ref:.1f}x" if ref else " | "
+        print(f"| {r['algorithm']} | {r['scenario']} | {r['agents']} | {r['ups']:.1f} | {1e3 / r['ups']:.1f} | {ref_cells} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0, help="timing window per measurement")
@@ -227,8 +322,20 @@ def main() -> None:
     parser.add_argument("--runtime", nargs="+", choices=RUNTIMES, default=list(RUNTIMES),
                         help="tuned: torchrl_damac.runtime.tune_cpu_runtime() as the Trainer applies it; "
                              "default: torch's defaults (the peer)")
+    parser.add_argument("--algorithms", action="store_true",
+                        help="one row per algorithm (3 and 6 agents, 1 thread) instead of the DAMAC roofline tables")
+    parser.add_argument("--maac-dir", default=None,
+                        help="with --algorithms: a checkout of shariqiqbal2810/MAAC (outside this repository) "
+                             "to time in the same run")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--child-algorithms", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child_algorithms:
+        print(json.dumps(measure_algorithms(args.seconds, args.batch_size)))
+        return
+    if args.algorithms:
+        main_algorithms(args)
+        return
     if args.child:  # one configuration in a fresh process: print its rows as JSON
         print(json.dumps(measure(args.threads[0], args.runtime[0], args.seconds, args.batch_size)))
         return

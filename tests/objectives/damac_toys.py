@@ -49,8 +49,8 @@ class TableCritic(nn.Module):
     def forward(self, obs, action):
         n, A = self.T.shape
         mask = 1.0 - torch.eye(n)
-        one_hot = torch.nn.functional.one_hot(action, A).float()  # [B, n, A]
-        cross = torch.einsum("ij,ija,bja->bi", mask, self.S, one_hot)  # sum_{j != i} S[i, j, u_j]
+        one_hot = torch.nn.functional.one_hot(action, A).float()  # [*B, n, A]
+        cross = torch.einsum("ij,ija,...ja->...i", mask, self.S, one_hot)  # sum_{j != i} S[i, j, u_j]
         return self.scale * (self.T * obs[..., -1:] + cross.unsqueeze(-1))
 
 

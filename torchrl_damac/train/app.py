@@ -7,6 +7,7 @@ Python :class:`Trainer`. Examples::
     damac-train                                    # DAMAC on Bottleneck, the quick budget
     damac-train env=crossing_corridor experiment=paper seed=3
     damac-train algo.beta=0 train.episodes=200 logger=wandb
+    damac-train algo=maac algo.beta=1                 # a baseline: maac | coma | maddpg | mappo (+ lambda)
     damac-train -m seed=0,1,2 algo.beta=0,1        # a sweep (hydra/launcher=submitit_slurm_cpu on SLURM)
     damac-train resume=outputs/bottleneck/damac_beta1.0/seed0/<date>
 """

@@ -1,0 +1,116 @@
+"""Summarise the algorithm comparison written by ``benchmarks/comparison_bottleneck.sh``.
+
+Usage: ``python benchmarks/comparison_report.py FOLDER [--out DIR] [--until EPISODE]``: FOLDER holds run
+directories ``<algo>_beta<beta>_seed<seed>``. Prints a markdown table (per algorithm and beta, over
+seeds: the untrained greedy return, the highest smoothed greedy return, the last evaluations' mean, the
+last 100 training episodes' return, the final success rate and wall time), writes it to
+``DIR/summary.md`` (DIR defaults to FOLDER), the greedy curves to ``DIR/curves.png`` and the training
+curves to ``DIR/train_curves.png``. Runs are compared over the episodes every run has reached.
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from learning_report import read_eval, read_train  # noqa: E402
+
+from torchrl_damac.algorithms import ALGORITHMS  # noqa: E402
+from torchrl_damac.analysis.metrics import highest_reward, mean_std  # noqa: E402
+from torchrl_damac.analysis.plots import moving_average  # noqa: E402
+
+RUN = re.compile(r"(?P<algo>[a-z]+)_beta(?P<beta>[0-9.]+)_seed(?P<seed>\d+)$")
+TITLES = {name: cls.title for name, cls in ALGORITHMS.items()}
+
+
+def _fmt(values, digits=0):
+    m, s = mean_std(values)
+    return f"{m:.{digits}f} ± {s:.{digits}f}"
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path)
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--until", type=float, default=float("inf"))
+    parser.add_argument("--window", type=int, default=3, help="moving average over evaluations")
+    args = parser.parse_args(argv)
+    out = args.out or args.folder
+    out.mkdir(parents=True, exist_ok=True)
+    runs = defaultdict(list)
+    for run in sorted(p for p in args.folder.iterdir() if p.is_dir() and RUN.match(p.name)):
+        m = RUN.match(run.name)
+        if (run / "eval.csv").exists() and (run / "train.csv").exists():
+            runs[(m["algo"], float(m["beta"]))].append(run)
+    reached = min(read_eval(r)[0][-1] for group in runs.values() for r in group)
+    until = min(args.until, reached)
+    lines = [f"Greedy evaluation: 8 fixed episodes every 50 training episodes; highest = max of the "
+             f"{args.window}-evaluation moving average; last = mean of the last {args.window} evaluations; "
+             f"train = mean return of the last 100 training episodes (sampling policy); all up to episode "
+             f"{until:.0f}; mean ± std over seeds.", "",
+             "| algorithm | beta | seeds | untrained greedy | highest greedy | last greedy | train (last 100) "
+             "| success at end | wall min |", "|---|---|---|---|---|---|---|---|---|"]
+    curves, train_curves = defaultdict(list), defaultdict(list)
+    for algo in ALGORITHMS:
+        for beta in (0.0, 1.0):
+            group = runs.get((algo, beta), [])
+            if not group:
+                continue
+            first, best, last, train, success, wall = [], [], [], [], [], []
+            for run in group:
+                episodes, returns, succ, seconds = read_eval(run, until)
+                t_ep, t_ret = read_train(run, until)
+                first.append(returns[0])
+                best.append(highest_reward(returns, args.window))
+                last.append(np.mean(returns[-args.window:]))
+                train.append(np.mean(t_ret[-100:]))
+                success.append(succ[-1])
+                wall.append(seconds / 60)
+                label = f"{TITLES[algo]}" + (" + λ" if beta > 0 else "")
+                curves[label].append((episodes, returns))
+                train_curves[label].append((t_ep, t_ret))
+            lines.append(f"| {TITLES[algo]} | {beta:g} | {len(group)} | {_fmt(first)} | {_fmt(best)} | {_fmt(last)} "
+                         f"| {_fmt(train)} | {_fmt(success, 2)} | {_fmt(wall, 1)} |")
+    table = "\n".join(lines)
+    print(table)
+    (out / "summary.md").write_text(table + "\n")
+    _plot(curves, out / "curves.png", "greedy evaluation return", args.window, "Bottleneck: greedy evaluation")
+    _plot(train_curves, out / "train_curves.png", "training return (moving average of 50 episodes)", 50,
+          "Bottleneck: training episodes")
+    print(f"\nwritten: {out / 'summary.md'}, {out / 'curves.png'}, {out / 'train_curves.png'}")
+
+
+def _plot(curves: dict, path: Path, ylabel: str, window: int, title: str) -> None:
+    colours = dict(zip(TITLES.values(), plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for label, group in curves.items():
+        length = min(len(r[1]) for r in group)
+        x = np.asarray(group[0][0][:length])
+        values = np.stack([moving_average(np.asarray(r[1][:length], dtype=float), window) for r in group])
+        mean = values.mean(0)
+        lo, hi = values.min(0), values.max(0)
+        base = label.replace(" + λ", "")
+        style = "-" if "λ" in label else "--"
+        ax.plot(x, mean, style, color=colours.get(base), lw=1.5, label=f"{label} ({len(group)} seeds)")
+        ax.fill_between(x, lo, hi, color=colours.get(base), alpha=0.12)
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title + " (mean; band: min-max over seeds; dashed: beta = 0)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
