@@ -155,8 +155,8 @@ def test_damac_on_vmas(critic_kind):
     terminated = stored["next", "terminated"].squeeze(-1)  # [B]
     assert terminated.sum() == BATCHES * NUM_ENVS  # one episode end per env and batch
     target = loss.qvalue_loss(stored)[1]["target"]  # [B, n, 1]
-    torch.testing.assert_close(target[terminated], stored["next", *L["reward"]][terminated])
-    assert not torch.allclose(target[~terminated], stored["next", *L["reward"]][~terminated])
+    torch.testing.assert_close(target[terminated], stored[("next", *L["reward"])][terminated])
+    assert not torch.allclose(target[~terminated], stored[("next", *L["reward"])][~terminated])
     for name, values in before.items():
         assert_all_changed(values, getattr(loss, name), name)
     assert_all_changed(before_policy, actor, "the collector's policy")  # the loss trains what the collector runs
