@@ -14,6 +14,10 @@ from torchrl_damac.train import EnvConfig, LoggerConfig, RunConfig, TrainConfig,
 CASES = {
     "mappo": (400, {}, {}, 4.0),  # measured: -4.3 -> 3.7 (last two), success 0.5 at the end
     "maddpg": (400, {}, {"tau": 0.01}, 8.0),  # measured: -4.3 -> 12.7, success 1.0 at the end
+    # two agents (the attention critic needs others to attend to): measured -8.6 -> 2.2
+    "maac": (400, {"n_agents": 2}, {"tau": 0.01}, 5.0),
+    # 2 rollouts: 200 batches, so 200 policy steps (COMA takes one per batch); measured -4.3 -> 2.5
+    "coma": (400, {"num_envs": 2}, {"critic_minibatches": 10}, 3.0),
 }
 
 

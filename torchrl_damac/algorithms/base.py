@@ -136,6 +136,24 @@ class Algorithm:
     def _load_extra_state(self, extra: dict) -> None:
         self.set_env_steps(extra.get("env_steps", 0))
 
+    def describe(self) -> dict:
+        """What the algorithm is: learning regime, loss, networks (class and parameter count), optimisers,
+        how lambda reaches it and its update schedule, as plain values (printed by the app)."""
+        networks = {}
+        for name in ("actor_network", "qvalue_network", "critic_network"):
+            params = getattr(self.loss, f"{name}_params", None)
+            if params is not None:
+                networks[name] = sum(p.numel() for p in params.values(True, True))  # parameters and buffers
+        return {"algorithm": self.title or self.cfg.name, "learns": "on-policy" if self.on_policy else "off-policy",
+                "loss": type(self.loss).__name__, "networks": networks, "optimisers": sorted(self.optimisers),
+                "lambda": "in the loss" if self.lambda_through_loss else "reward shaping r + beta * lambda(o')",
+                "beta": float(self.cfg.beta), "schedule": self.schedule()}
+
+    def schedule(self) -> str:
+        """One line: when and how the algorithm updates."""
+        return ("replay: train.updates_per_cycle updates every train.steps_per_update env steps"
+                if not self.on_policy else "each batch of env.num_envs whole episodes, once")
+
     # --------------------------------------------------------------- helpers
     def _adam(self, params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
         return torch.optim.Adam(list(params), lr=lr, weight_decay=weight_decay,

@@ -20,6 +20,7 @@ class ComaConfig(AlgoConfig):
     """COMA's hyperparameters (``conf/algo/coma.yaml`` says where each comes from)."""
 
     name: str = "coma"
+    beta: float = 0.0  # the method without lambda; beta > 0 shapes its training rewards
     lr_actor: float = 1e-3  # the paper's shared setting (pymarl: lr 0.0005)
     lr_critic: float = 1e-3  # the paper's shared setting (pymarl: critic_lr 0.0005)
     lmbda: float = 0.8  # TD(lambda) of the critic target
@@ -65,6 +66,11 @@ class Coma(Algorithm):
                            "critic": self._adam(self.loss.qvalue_network_params.values(True, True), cfg.lr_critic)}
         self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)  # called every K steps
         self.critic_steps = 0
+
+    def schedule(self) -> str:
+        c = self.cfg
+        return (f"each batch of env.num_envs whole episodes, once: {c.critic_epochs} x {c.critic_minibatches} "
+                f"critic steps, then 1 policy step; target copy every {c.target_update_interval} critic steps")
 
     def epsilon(self, env_steps: int) -> float:
         c = self.cfg

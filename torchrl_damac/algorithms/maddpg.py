@@ -17,6 +17,7 @@ class MaddpgConfig(AlgoConfig):
     """Discrete MADDPG's hyperparameters (``conf/algo/maddpg.yaml``)."""
 
     name: str = "maddpg"
+    beta: float = 0.0  # the method without lambda; beta > 0 shapes its training rewards
     tau: float = 1e-3  # the paper's shared setting (maddpg-pytorch: 0.01)
     logits_reg_coeff: float = 1e-3  # maddpg-pytorch's 1e-3 * mean(logits^2)
     temperature: float = 1.0  # Gumbel-softmax temperature

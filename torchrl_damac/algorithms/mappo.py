@@ -25,6 +25,7 @@ class MappoConfig(AlgoConfig):
     """MAPPO's hyperparameters (``conf/algo/mappo.yaml`` says where each comes from)."""
 
     name: str = "mappo"
+    beta: float = 0.0  # the method without lambda; beta > 0 shapes its training rewards
     lr_actor: float = 5e-4  # one Adam over actor and critic (MAPPO paper, MPE: 7e-4)
     lr_critic: float = 5e-4  # unused when equal to lr_actor (one optimiser); kept for the shared schema
     share_params: bool = True  # MAPPO and TorchRL's example share the actor across agents
@@ -77,6 +78,10 @@ class Mappo(Algorithm):
                            done="done", terminated="terminated")
         self.loss.make_value_estimator(gamma=cfg.gamma, lmbda=cfg.gae_lambda)  # the default: MultiAgentGAE
         self.optimisers = {"actor_critic": self._adam(self.loss.parameters(), cfg.lr_actor)}
+
+    def schedule(self) -> str:
+        return (f"each batch of env.num_envs whole episodes, once: GAE, then {self.cfg.epochs} epochs x "
+                f"{self.cfg.minibatches} clipped-PPO minibatch steps")
 
     def update(self, batch) -> dict:
         c = self.cfg

@@ -99,6 +99,9 @@ def run(cfg, run_dir) -> dict:
     OmegaConf.save(OmegaConf.structured(cfg), run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
     logger = make_logger(cfg, run_dir)
     trainer = Trainer(dataclasses.replace(cfg, resume=None), run_dir, logger=logger)
+    d = trainer.algorithm.describe()
+    print(f"{d['algorithm']} ({d['learns']}, {d['loss']}, networks {d['networks']}; lambda: {d['lambda']}, "
+          f"beta={d['beta']}; {d['schedule']})")
     if cfg.resume:
         trainer.load_checkpoint(cfg.resume)
     try:
