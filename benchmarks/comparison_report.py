@@ -86,7 +86,27 @@ def main(argv=None):
     _plot(curves, out / "curves.png", "greedy evaluation return", args.window, "Bottleneck: greedy evaluation")
     _plot(train_curves, out / "train_curves.png", "training return (moving average of 50 episodes)", 50,
           "Bottleneck: training episodes")
-    print(f"\nwritten: {out / 'summary.md'}, {out / 'curves.png'}, {out / 'train_curves.png'}")
+    _final_heatmaps(runs, out / "heatmaps_by_algorithm.png")
+    print(f"\nwritten: {out / 'summary.md'}, {out / 'curves.png'}, {out / 'train_curves.png'}, "
+          f"{out / 'heatmaps_by_algorithm.png'}")
+
+
+def _final_heatmaps(runs: dict, path: Path) -> None:
+    """Positions in each algorithm's last greedy evaluation (seed 0), beta = 0 and beta = 1 side by side."""
+    from torchrl_damac.analysis.plots import plot_heatmaps
+    from torchrl_damac.envs import get_scenario
+
+    positions, labels = [], []
+    for algo in ALGORITHMS:
+        for beta in (0.0, 1.0):
+            group = [r for r in runs.get((algo, beta), []) if r.name.endswith("_seed0")]
+            files = sorted((group[0] / "trajectories").glob("eval_*.npy")) if group else []
+            if files:
+                positions.append(np.load(files[-1]))
+                labels.append(f"{TITLES[algo]}{' + λ' if beta else ''}, ep {int(files[-1].stem.split('_')[1])}")
+    if positions:
+        plot_heatmaps(get_scenario("bottleneck"), positions, labels, path,
+                      note="greedy evaluation, seed 0, last evaluation of each run")
 
 
 def _plot(curves: dict, path: Path, ylabel: str, window: int, title: str) -> None:
@@ -104,7 +124,7 @@ def _plot(curves: dict, path: Path, ylabel: str, window: int, title: str) -> Non
         ax.fill_between(x, lo, hi, color=colours.get(base), alpha=0.12)
     ax.set_xlabel("training episodes")
     ax.set_ylabel(ylabel)
-    ax.set_title(title + " (mean; band: min-max over seeds; dashed: beta = 0)")
+    ax.set_title(title + "\nmean over seeds, band: min to max; dashed: beta = 0, solid: + λ (beta = 1)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()

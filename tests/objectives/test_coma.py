@@ -150,7 +150,7 @@ def test_critic_loss_is_squared_error_to_the_targets():
     action = flat["agents", "action"]
     q = _q(loss, flat["agents", "observation"], action, loss.qvalue_network_params).gather(-1, action.unsqueeze(-1))
     expected = (q - flat["agents", "value_target"]).pow(2).sum((-2, -1)).mean()
-    assert float(loss_q) == pytest.approx(float(expected), rel=1e-6)
+    assert float(loss_q.detach()) == pytest.approx(float(expected.detach()), rel=1e-6)
 
 
 def test_each_term_reaches_only_its_network():
