@@ -1,0 +1,10 @@
+- env=bottleneck
+- experiment=paper
+- algo=coma
+- algo.beta=1.0
+- seed=0
+- train.episodes=1000
+- train.eval_every=50
+- train.checkpoint_every=250
+- train.progress=false
+- logger=none

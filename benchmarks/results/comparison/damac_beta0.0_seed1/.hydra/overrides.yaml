@@ -1,0 +1,11 @@
+- env=bottleneck
+- experiment=paper
+- algo=damac
+- algo.beta=0.0
+- seed=1
+- train.episodes=1000
+- train.eval_every=50
+- train.checkpoint_every=250
+- train.progress=false
+- logger=none
+- algo.entropy_coeff=0.01
