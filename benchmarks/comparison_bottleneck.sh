@@ -10,6 +10,7 @@
 # Then: python benchmarks/comparison_report.py "$OUT"
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. benchmarks/run_or_resume.sh
 EPISODES="${EPISODES:-1000}"
 SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/comparison}"
@@ -21,22 +22,8 @@ for algo in $ALGOS; do
   extra="${!extra_var:-}"
   for seed in $SEEDS; do
     for beta in ${BETAS:-0.0 1.0}; do
-      run="${algo}_beta${beta}_seed${seed}"
-      dir="$OUT/$run"
-      done_episodes=0
-      [ -f "$dir/train.csv" ] && done_episodes=$(( $(wc -l < "$dir/train.csv") - 1 ))
-      if [ "$done_episodes" -ge "$EPISODES" ]; then
-        echo "$run: finished ($done_episodes episodes), skipped"
-        continue
-      fi
-      if [ -f "$dir/checkpoint.pt" ]; then
-        echo "$run: resuming from its checkpoint"
-        args=(resume="$dir" train.episodes=$EPISODES)
-      else
-        args=(env=bottleneck experiment=paper algo=$algo algo.beta=$beta seed=$seed train.episodes=$EPISODES
-              train.eval_every=50 train.checkpoint_every=250 train.progress=false logger=none $extra)
-      fi
-      python -m torchrl_damac.train "${args[@]}" hydra.run.dir="$dir" >> "$dir.log" 2>&1 &
+      run_or_resume "$OUT/${algo}_beta${beta}_seed${seed}" "$EPISODES" env=bottleneck experiment=paper algo=$algo \
+        algo.beta=$beta seed=$seed train.eval_every=50 train.checkpoint_every=250 train.progress=false logger=none $extra
     done
   done
 done

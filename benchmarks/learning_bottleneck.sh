@@ -10,6 +10,7 @@
 # Then: python benchmarks/learning_report.py "$OUT"
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. benchmarks/run_or_resume.sh
 EPISODES="${EPISODES:-6000}"
 SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/learning}"
@@ -19,22 +20,8 @@ ENV="${ENV:-bottleneck}"
 mkdir -p "$OUT"
 for seed in $SEEDS; do
   for beta in ${BETAS:-1.0 0.0}; do
-    run="${ENV}${TAG}_beta${beta}_seed${seed}"
-    dir="$OUT/$run"
-    done_episodes=0
-    [ -f "$dir/train.csv" ] && done_episodes=$(( $(wc -l < "$dir/train.csv") - 1 ))
-    if [ "$done_episodes" -ge "$EPISODES" ]; then
-      echo "$run: finished ($done_episodes episodes), skipped"
-      continue
-    fi
-    if [ -f "$dir/checkpoint.pt" ]; then
-      echo "$run: resuming from its checkpoint"
-      args=(resume="$dir" train.episodes=$EPISODES)
-    else
-      args=(env=$ENV experiment=paper algo.beta=$beta seed=$seed train.episodes=$EPISODES
-            train.checkpoint_every=250 train.progress=false logger=none $EXTRA)
-    fi
-    python -m torchrl_damac.train "${args[@]}" hydra.run.dir="$dir" >> "$dir.log" 2>&1 &
+    run_or_resume "$OUT/${ENV}${TAG}_beta${beta}_seed${seed}" "$EPISODES" env=$ENV experiment=paper algo.beta=$beta \
+      seed=$seed train.checkpoint_every=250 train.progress=false logger=none $EXTRA
   done
 done
 wait

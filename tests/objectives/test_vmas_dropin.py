@@ -105,6 +105,16 @@ def test_vmas_key_layout():
     env.close()
 
 
+def off_policy_parts(loss, actor):
+    """SoftUpdate, one Adam per term, and snapshots of every parameter set the loss should move."""
+    updater = SoftUpdate(loss, tau=0.05)
+    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params), "actor_loss": adam(loss.actor_network_params)}
+    before = {name: snapshot(getattr(loss, name)) for name in (
+        "actor_network_params", "qvalue_network_params", "target_actor_network_params",
+        "target_qvalue_network_params")}
+    return updater, optimisers, before, snapshot(actor)
+
+
 @pytest.mark.parametrize("critic_kind", ["mlp", "attention"])
 def test_damac_on_vmas(critic_kind):
     """DAMACLoss (beta = 0: VMAS has no lambda) with make_critic (DAMAC) or make_attention_critic (MAAC)."""
@@ -122,12 +132,7 @@ def test_damac_on_vmas(critic_kind):
     loss.set_keys(action=L["action"], reward=L["reward"], done=L["done"], terminated=L["terminated"],
                   action_value=(L["group"], "action_value"), logits=(L["group"], "logits"))
     loss.make_value_estimator(gamma=0.99)
-    updater = SoftUpdate(loss, tau=0.05)
-    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params), "actor_loss": adam(loss.actor_network_params)}
-    before = {name: snapshot(getattr(loss, name)) for name in (
-        "actor_network_params", "qvalue_network_params", "target_actor_network_params",
-        "target_qvalue_network_params")}
-    before_policy = snapshot(actor)
+    updater, optimisers, before, before_policy = off_policy_parts(loss, actor)
 
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(1_000), batch_size=BATCH_SIZE)
     collector = collector_for(env, actor)
@@ -173,12 +178,7 @@ def test_maddpg_on_vmas():
     loss.set_keys(action=L["action"], reward=L["reward"], done=L["done"], terminated=L["terminated"],
                   logits=(L["group"], "logits"))
     loss.make_value_estimator(gamma=0.95)
-    updater = SoftUpdate(loss, tau=0.05)
-    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params), "actor_loss": adam(loss.actor_network_params)}
-    before = {name: snapshot(getattr(loss, name)) for name in (
-        "actor_network_params", "qvalue_network_params", "target_actor_network_params",
-        "target_qvalue_network_params")}
-    before_policy = snapshot(actor)
+    updater, optimisers, before, before_policy = off_policy_parts(loss, actor)
 
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(1_000), batch_size=BATCH_SIZE)
     collector = collector_for(env, actor)
