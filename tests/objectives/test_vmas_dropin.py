@@ -115,6 +115,19 @@ def off_policy_parts(loss, actor):
     return updater, optimisers, before, snapshot(actor)
 
 
+def off_policy_steps(buffer, loss, optimisers, updater) -> None:
+    """STEPS_PER_BATCH updates in Algorithm 1's order (critic, then actor), each term finite, then SoftUpdate."""
+    for _ in range(STEPS_PER_BATCH):
+        sample = buffer.sample()
+        for term, optimiser in optimisers.items():
+            optimiser.zero_grad()
+            value = getattr(loss, term)(sample)[0]
+            assert torch.isfinite(value), f"{term} = {value}"
+            value.backward()
+            optimiser.step()
+        updater.step()
+
+
 @pytest.mark.parametrize("critic_kind", ["mlp", "attention"])
 def test_damac_on_vmas(critic_kind):
     """DAMACLoss (beta = 0: VMAS has no lambda) with make_critic (DAMAC) or make_attention_critic (MAAC)."""
@@ -141,15 +154,7 @@ def test_damac_on_vmas(critic_kind):
         needed = [k for k in loss.in_keys if k != unravel_key(("next", loss.tensor_keys.domain_utility))]
         assert_batch_as_collected(batch, env, needed)
         buffer.extend(batch.reshape(-1))
-        for _ in range(STEPS_PER_BATCH):
-            sample = buffer.sample()
-            for term, optimiser in optimisers.items():  # Algorithm 1's order: critic, then actor
-                optimiser.zero_grad()
-                value = getattr(loss, term)(sample)[0]
-                assert torch.isfinite(value), f"{term} = {value}"
-                value.backward()
-                optimiser.step()
-            updater.step()
+        off_policy_steps(buffer, loss, optimisers, updater)
     collector.shutdown()
 
     out = loss(buffer.sample())
@@ -185,15 +190,7 @@ def test_maddpg_on_vmas():
     for batch in collector:
         assert_batch_as_collected(batch, env, loss.in_keys)
         buffer.extend(batch.reshape(-1))
-        for _ in range(STEPS_PER_BATCH):
-            sample = buffer.sample()
-            for term, optimiser in optimisers.items():
-                optimiser.zero_grad()
-                value = getattr(loss, term)(sample)[0]
-                assert torch.isfinite(value), f"{term} = {value}"
-                value.backward()
-                optimiser.step()
-            updater.step()
+        off_policy_steps(buffer, loss, optimisers, updater)
     collector.shutdown()
 
     out = loss(buffer.sample())

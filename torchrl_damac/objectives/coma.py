@@ -45,6 +45,7 @@ from tensordict import TensorDict, TensorDictBase, TensorDictParams
 from tensordict.nn import ProbabilisticTensorDictSequential, TensorDictModule, dispatch
 from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives import LossModule
+from torchrl.objectives.utils import ValueEstimators
 from torchrl.objectives.value.functional import td_lambda_return_estimate
 
 from .damac import _check_coeff, sample_categorical
@@ -124,7 +125,7 @@ class COMALoss(LossModule):
 
     def make_value_estimator(self, value_type=None, **hyperparams):
         """``make_value_estimator(gamma=..., lmbda=...)``: TD(lambda) is the only target COMA uses."""
-        if value_type is not None and str(value_type).split(".")[-1].upper() not in ("TDLAMBDA", "TD_LAMBDA", "TDLAMBDA"):
+        if value_type not in (None, ValueEstimators.TDLambda):
             raise NotImplementedError(f"COMALoss uses TD(lambda) targets, got value_type={value_type!r}")
         self.gamma = float(hyperparams.get("gamma", self.gamma))
         self.lmbda = float(hyperparams.get("lmbda", self.lmbda))
@@ -183,7 +184,7 @@ class COMALoss(LossModule):
         action = tensordict.get(keys.action)
         q = self._at(self._q(tensordict, action, self.qvalue_network_params), action)  # [*B, n, 1]
         td_error = q - target
-        loss = self._reduce_loss(td_error.pow(2).sum((-2, -1)), tensordict)
+        loss = td_error.pow(2).sum((-2, -1)).mean()
         return loss, {"td_error": td_error.detach(), "q": q.detach()}
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
@@ -196,10 +197,7 @@ class COMALoss(LossModule):
         entropy = -(pi * log_pi).sum(-1)  # [*B, n]
         per_sample = (-(advantage.squeeze(-1) * self._at(log_pi, action).squeeze(-1)).mean(-1)
                       - self.entropy_coeff * entropy.mean(-1))
-        return self._reduce_loss(per_sample, tensordict), {"advantage": advantage, "entropy": entropy.detach()}
-
-    def _reduce_loss(self, per_sample: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
-        return per_sample.mean()
+        return per_sample.mean(), {"advantage": advantage, "entropy": entropy.detach()}
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
