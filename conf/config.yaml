@@ -5,11 +5,12 @@ defaults:
   - algo: damac         # damac | maac | coma | maddpg | mappo
   - logger: csv         # csv | wandb | none
   - experiment: quick   # quick (minutes on two cores) | paper (section V-A)
+  - method: null        # optional: a row of the paper's tables (damac | damac_ent | maac | coma | maddpg | mappo), sets algo
   - _self_
 
 seed: 0                 # seeds networks, env starts and sampling
 device: cpu             # cpu | cuda | cuda:K | mps
-resume: null            # a run directory (or its checkpoint.pt) to continue exactly
+resume: null            # a run directory (or its checkpoint.pt) to continue exactly; auto: this run's own directory, if it has a checkpoint (sweeps)
 
 hydra:
   run:

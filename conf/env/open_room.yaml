@@ -6,7 +6,7 @@ num_envs: 8
 max_steps: null           # null: the scenario's 25
 n_agents: null            # null: the scenario's 1
 integrator: velocity_first
-compile_step: false
+compile_step: false       # torch.compile the physics step
 separate_spawns: true    # redraw overlapping starts; false: independent draws as in MPE (15% / 40% of resets overlap)
 lambda_resolution: null
 lambda_connectivity: 8

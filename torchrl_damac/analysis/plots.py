@@ -13,7 +13,7 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from ..envs.scenario import Scenario  # noqa: E402
 
-__all__ = ["moving_average", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds"]
+__all__ = ["moving_average", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds", "plot_method_panels"]
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -125,3 +125,36 @@ def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: in
         ax.plot(episodes[:length], mean, lw=1.5, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(episodes[:length], mean - std, mean + std, alpha=0.2)
     return _finish_curve(fig, ax, path, ylabel, title)
+
+
+def plot_method_panels(panels: dict, path: Path, title: str = "", window: int = 5,
+                       ylabel: str = "greedy evaluation return") -> Path:
+    """The paper's Fig. 2: one panel per scenario, a mean curve with a ±1 std band (over seeds) per method.
+
+    ``panels[panel_title][label]`` is a list (one per seed) of ``(episodes, returns)``; each seed's curve
+    is smoothed with a trailing ``window`` first, and the seeds are cut to the shortest.
+    """
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.8), squeeze=False)
+    colours = plt.get_cmap("tab10")
+    labels = sorted({label for curves in panels.values() for label in curves})
+    for ax, (panel, curves) in zip(axes[0], panels.items()):
+        for label, runs in curves.items():
+            length = min(len(r[1]) for r in runs)
+            episodes = np.asarray(runs[0][0])[:length]
+            values = np.stack([moving_average(np.asarray(r[1][:length]), window) for r in runs])
+            mean = values.mean(0)
+            std = values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
+            colour = colours(labels.index(label) % 10)
+            ax.plot(episodes, mean, lw=1.4, color=colour, label=f"{label} ({len(runs)})")
+            ax.fill_between(episodes, mean - std, mean + std, color=colour, alpha=0.15, lw=0)
+        ax.set_title(panel, fontsize=9)
+        ax.set_xlabel("episodes (across parallel rollouts)")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, title="method (seeds)", title_fontsize=6)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -10,6 +10,12 @@ Python :class:`Trainer`. Examples::
     damac-train algo=maac algo.beta=1                 # a baseline: maac | coma | maddpg | mappo (+ lambda)
     damac-train -m seed=0,1,2 algo.beta=0,1        # a sweep (hydra/launcher=submitit_slurm_cpu on SLURM)
     damac-train resume=outputs/bottleneck/damac_beta1.0/seed0/<date>
+    damac-train -m method=damac,maac env=bottleneck,crossing_corridor seed=0,1 resume=auto \
+        hydra.sweep.dir=sweeps/main     # a restartable sweep: finished runs are skipped, others resume
+
+``method=`` picks a row of the paper's tables (an algorithm and its settings, ``conf/method/``);
+``resume=auto`` continues the run in the run's own directory when it holds a checkpoint (and skips it
+when it is finished), so that the same sweep command can be run again after an interruption.
 """
 from __future__ import annotations
 
@@ -20,7 +26,10 @@ from pathlib import Path
 __all__ = ["main", "resumed_config", "run", "to_run_config", "CONFIG_GROUPS"]
 
 #: the config groups of ``conf/``; a resumed run cannot switch them
-CONFIG_GROUPS = ("env", "algo", "logger", "experiment")
+CONFIG_GROUPS = ("env", "algo", "logger", "experiment", "method")
+
+#: ``resume=auto``: continue in this run's own directory if it holds a checkpoint, else start there
+AUTO_RESUME = "auto"
 
 
 def to_run_config(dict_config):
@@ -144,13 +153,75 @@ def resumed_config(resume: str, overrides=()):
     return to_run_config(cfg)
 
 
+def to_run_config_without_resume(dict_config):
+    """:func:`to_run_config` of a composed config whose ``resume`` is ``auto``."""
+    from omegaconf import OmegaConf
+
+    dict_config = OmegaConf.merge(dict_config, {"resume": None})
+    return to_run_config(dict_config)
+
+
+#: settings a run may change when it continues (``resume=auto`` compares everything else)
+_CONTINUABLE = ("resume", "train.episodes", "train.progress")
+
+
+def auto_resumed_config(cfg, run_dir: Path):
+    """``resume=auto``: ``cfg`` continuing the run in ``run_dir`` if that holds a checkpoint, else ``cfg``
+    as a fresh run there (rows a run killed before its first checkpoint left in the tables are dropped:
+    the fresh run writes them again).
+
+    Raises ``ValueError`` if ``run_dir`` holds a run with other settings than ``cfg`` (apart from
+    ``train.episodes``): a sweep directory reused for another experiment is never continued silently.
+    """
+    import dataclasses
+
+    from omegaconf import OmegaConf
+
+    from .tables import CsvTable
+
+    run_dir = Path(run_dir)
+    if not (run_dir / "checkpoint.pt").exists():
+        for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
+            if (run_dir / name).exists():
+                CsvTable.clear(run_dir / name)
+        return cfg
+    saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+    now = OmegaConf.to_container(OmegaConf.structured(cfg))
+    differences = [key for key in _flat_keys(now) | _flat_keys(saved) if key not in _CONTINUABLE
+                   and _lookup(now, key) != _lookup(saved, key)]
+    if differences:
+        key = sorted(differences)[0]
+        raise ValueError(f"resume=auto: {run_dir} holds a run with {key}={_lookup(saved, key)!r}, this command "
+                         f"has {key}={_lookup(now, key)!r} ({len(differences)} setting(s) differ); use another "
+                         "run directory (hydra.run.dir / hydra.sweep.dir) or resume=<dir> to continue that run")
+    return dataclasses.replace(cfg, resume=str(run_dir))
+
+
+def _flat_keys(tree: dict, prefix: str = "") -> set:
+    keys = set()
+    for k, v in tree.items():
+        keys |= _flat_keys(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}"}
+    return keys
+
+
+def _lookup(tree: dict, dotted: str):
+    for part in dotted.split("."):
+        if not isinstance(tree, dict) or part not in tree:
+            return None
+        tree = tree[part]
+    return tree
+
+
 def _hydra_entry(dict_config) -> None:
     from hydra.core.hydra_config import HydraConfig
     from omegaconf.errors import OmegaConfBaseException
 
     hydra_cfg = HydraConfig.get()
+    output_dir = Path(hydra_cfg.runtime.output_dir)
     try:
-        if dict_config.get("resume"):
+        if dict_config.get("resume") == AUTO_RESUME:
+            cfg = auto_resumed_config(to_run_config_without_resume(dict_config), output_dir)
+        elif dict_config.get("resume"):
             cfg = resumed_config(dict_config.resume, hydra_cfg.overrides.task)
         else:
             cfg = to_run_config(dict_config)
@@ -161,10 +232,10 @@ def _hydra_entry(dict_config) -> None:
         print(f"damac-train: {message}", file=sys.stderr)
         sys.exit(2)
     if finished:  # nothing to train: leave no new directory behind
-        _remove_if_only_hydras(Path(hydra_cfg.runtime.output_dir), hydra_cfg.job.name)
+        _remove_if_only_hydras(output_dir, hydra_cfg.job.name)
         print(f"damac-train: {finished}", file=sys.stderr)
         return
-    run(cfg, hydra_cfg.runtime.output_dir)
+    run(cfg, output_dir)
 
 
 def _remove_if_only_hydras(output_dir: Path, job_name: str) -> None:
@@ -194,9 +265,10 @@ def check_overrides(overrides) -> None:
 
     algo_name = "damac"  # the algorithm whose algo.* keys are checked; None for a sweep over several
     for override in overrides:
-        if override.lstrip("+").startswith("algo="):
-            options = override.split("=", 1)[1]
-            algo_name = None if "," in options or "(" in options else options.strip()
+        group, _, options = override.lstrip("+").partition("=")
+        if group in ("algo", "method") and options:
+            single = "," not in options and "(" not in options
+            algo_name = (options.strip() if group == "algo" else method_algorithm(options.strip())) if single else None
     for override in overrides:
         if override.startswith("-") or "=" not in override:
             continue
@@ -224,6 +296,19 @@ def check_overrides(overrides) -> None:
                 node = config_class(algo_name)  # algo.* keys are those of the chosen algorithm
         else:
             _check_scalar(key, value, node)
+
+
+def method_algorithm(method: str):
+    """The algorithm a ``conf/method/<method>.yaml`` selects (``None`` if there is no such method)."""
+    from importlib import resources
+
+    path = resources.files("torchrl_damac.conf").joinpath("method", f"{method}.yaml")
+    if not path.is_file():
+        return None
+    for line in path.read_text().splitlines():
+        if line.strip().startswith("- override /algo:"):
+            return line.split(":", 1)[1].split("#")[0].strip()
+    return None
 
 
 def _check_scalar(key: str, value: str, annotation) -> None:

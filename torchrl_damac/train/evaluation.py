@@ -11,9 +11,12 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..analysis.episodes import step_quantities
 from ..analysis.video import episode_frames, write_gif
 
-__all__ = ["EVAL_COLUMNS", "evaluation_metrics", "greedy_rollout", "write_rollout_gif"]
+__all__ = ["EVAL_COLUMNS", "EVAL_EPISODE_COLUMNS", "evaluation_metrics", "evaluation_summary", "greedy_rollout",
+           "write_rollout_gif"]
 
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
+#: ``eval_episodes.csv``: one row per greedy episode of every evaluation (what eval.csv averages)
+EVAL_EPISODE_COLUMNS = ("episode", "env_steps", "eval_episode", "return", "success", "collisions")
 
 
 @torch.no_grad()
@@ -27,14 +30,26 @@ def greedy_rollout(env, policy, steps: int, seed: int) -> TensorDictBase:
 def evaluation_metrics(data: TensorDictBase, scenario, counters: dict) -> dict:
     """The eval.csv row of a greedy rollout ``[E, T]``: mean return (its std over episodes), success
     (agents at their goal at the end), collisions per episode, mean lambda."""
+    return evaluation_summary(data, scenario, counters)[0]
+
+
+def evaluation_summary(data: TensorDictBase, scenario, counters: dict) -> tuple[dict, list[dict]]:
+    """``(eval.csv row, eval_episodes.csv rows)`` of a greedy rollout ``[E, T]``: the row averages the
+    ``E`` per-episode rows (return summed over agents and steps, success = fraction of agents at their
+    goal at the end, collisions)."""
     q = step_quantities(data, scenario.agent_radius, scenario.goal_radius)
     returns = q["reward"].sum(-1)  # [E]
+    success = q["at_goal"][:, -1]  # share of agents at their goal at the end, [E]
+    collisions = q["collisions"].sum(-1)  # [E]
+    episodes = [{"episode": counters["episodes"], "env_steps": counters["env_steps"], "eval_episode": k,
+                 "return": float(returns[k]), "success": float(success[k]), "collisions": float(collisions[k])}
+                for k in range(returns.shape[0])]
     return {
         "episode": counters["episodes"], "env_steps": counters["env_steps"], "updates": counters["updates"],
         "return": float(returns.mean()), "return_std": float(returns.std()) if returns.numel() > 1 else 0.0,
         "success": float(q["at_goal"][:, -1].mean()), "collisions": float(q["collisions"].sum(-1).mean()),
         "lambda": float(q["lambda"].mean()) if "lambda" in q else "",
-    }
+    }, episodes
 
 
 def write_rollout_gif(scenario, data: TensorDictBase, path: Path, frames: int = 100) -> Path:

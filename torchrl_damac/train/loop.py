@@ -12,7 +12,7 @@ order: critic, then policies with the updated critic, then ``SoftUpdate``).
 from that batch once (its own epochs and minibatches) and it is dropped. No replay buffer.
 
 A run directory receives ``train.csv`` (one row per finished episode), ``eval.csv`` (one row per
-greedy evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
+greedy evaluation), ``eval_episodes.csv`` (one row per greedy episode of each evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
 ``rollout.gif`` (a greedy episode of the final policy), ``trajectories/`` (evaluation positions),
 ``checkpoint.pt`` and ``config.yaml``, whatever the algorithm. A checkpoint holds weights, targets,
 optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
@@ -38,7 +38,8 @@ from .accounting import TRAIN_COLUMNS, EpisodeAccounting
 from .builders import build_buffer, build_env
 from .checkpoints import buffer_state, read_checkpoint, restore_buffer, write_checkpoint
 from .config import RunConfig
-from .evaluation import EVAL_COLUMNS, evaluation_metrics, greedy_rollout, heatmap_positions, write_rollout_gif
+from .evaluation import (EVAL_COLUMNS, EVAL_EPISODE_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions,
+                         write_rollout_gif)
 from .tables import CsvTable, rewind_logger
 
 __all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
@@ -77,6 +78,7 @@ class Trainer:
         self.accounting = EpisodeAccounting(self.scenario)
         self.train_table = CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
         self.eval_table = CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
+        self.eval_episode_table = CsvTable(self.run_dir / "eval_episodes.csv", EVAL_EPISODE_COLUMNS)
         self._stored_keys = None
         self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
         self._logger_skip_through = -1  # episodes the logger already holds (set on resume)
@@ -180,12 +182,13 @@ class Trainer:
 
     # --------------------------------------------------------------- evaluation
     @torch.no_grad()
-    def evaluate(self) -> dict:
-        """Greedy episodes on the fixed evaluation seeds; saves their positions for the heatmaps."""
+    def evaluate(self) -> tuple[dict, list[dict]]:
+        """Greedy episodes on the fixed evaluation seeds: ``(eval.csv row, eval_episodes.csv rows)``;
+        saves their positions for the heatmaps."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
         positions = heatmap_positions(data, self.cfg.train.heatmap_episodes)
         np.save(self.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
-        return evaluation_metrics(data, self.scenario, self.counters)
+        return evaluation_summary(data, self.scenario, self.counters)
 
     # -------------------------------------------------------------- checkpoints
     def checkpoint_path(self) -> Path:
@@ -227,6 +230,7 @@ class Trainer:
         logged_through = max(self.train_table.last_episode(), self.eval_table.last_episode())
         self.train_table.truncate_after(episode)
         self.eval_table.truncate_after(episode)
+        self.eval_episode_table.truncate_after(episode)
         self._logger_skip_through = rewind_logger(self.logger, episode, logged_through)
 
     # --------------------------------------------------------------------- run
@@ -238,8 +242,10 @@ class Trainer:
                 self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
 
     def _record_evaluation(self) -> dict:
-        metrics = self.evaluate()
+        metrics, episodes = self.evaluate()
         self._log("eval", metrics)  # the logger first: it never lacks a row the tables hold
+        for row in episodes:
+            self.eval_episode_table.append(row)
         self.eval_table.append(metrics)
         return metrics
 

@@ -42,6 +42,16 @@ class CsvTable:
             csv.writer(f).writerows(keep)
         os.replace(tmp, self.path)
 
+    @staticmethod
+    def clear(path: Path) -> None:
+        """Keep only the header of the CSV file at ``path`` (a run that starts again from scratch)."""
+        path = Path(path)
+        with path.open() as f:
+            header = f.readline()
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(header)
+        os.replace(tmp, path)
+
     def last_episode(self) -> int:
         """The largest episode a row holds (0 for a table without rows)."""
         with self.path.open() as f:

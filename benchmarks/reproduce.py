@@ -1,0 +1,284 @@
+"""Reproduce the paper's Tables I-III and Figures 2-4 (Saeed, Cullen, Erfani, Alpcan, IJCNN 2021) by one command.
+
+    python benchmarks/reproduce.py --scale smoke|small|paper --out DIR [--launcher joblib] [--jobs 2]
+
+1. **Runs**, through Hydra multirun of ``damac-train`` with ``resume=auto``: a restart skips every
+   finished run and resumes every unfinished one from its checkpoint, so a scale can be carried over
+   several sittings (run the same command again). They land in ``DIR/runs/main/<scenario>/<method>_beta<b>/
+   seed<k>`` (Tables I and III, Fig. 2-4) and ``DIR/runs/long/...`` (Table II: Crossing Corridor with
+   longer episodes). ``--launcher`` picks Hydra's launcher: ``joblib`` (local processes, the default),
+   ``submitit_local``, ``submitit_slurm`` / ``submitit_slurm_cpu`` (SLURM) or ``ray_local`` (a local Ray
+   cluster); the last three need ``pip install 'torchrl_damac[launchers]'``.
+2. **Analysis**, from the runs' files only (``--analyse-only`` redoes just this): ``table1.md``,
+   ``table2.md``, ``table3.md``, ``fig2.png`` (mean ± std curves), ``fig3.png`` / ``fig4.png`` (heatmaps
+   early / middle / late, Crossing Corridor / Bottleneck), ``results.json`` (marl-eval's raw-data
+   layout), ``<scenario>.gif`` (a greedy episode of trained DAMAC) and ``reproduction.md`` (the
+   command, the scale and the wall time).
+
+Scales (``SCALES`` below says exactly what each runs):
+
+* ``smoke``: tiny runs of every method, for CI (minutes);
+* ``small``: sized for about four hours on a 2-core machine;
+* ``paper``: the paper's protocol, 10k episodes and 6 seeds (section V), for a cluster.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+#: the methods of the tables, as ``conf/method/`` names them; DAMAC's two variants also run every beta
+DAMAC_METHODS = ("damac", "damac_ent")
+BASELINES = ("maac", "coma", "maddpg", "mappo")
+#: the tables' row order
+METHOD_ORDER = ("DAMAC", "DAMAC (beta=0)", "DAMAC (entropy 0.01)", "DAMAC (beta=0, entropy 0.01)",
+                "MAAC", "COMA", "MADDPG", "MAPPO")
+SCENARIOS = ("crossing_corridor", "bottleneck")
+
+
+@dataclass(frozen=True)
+class Scale:
+    """What one scale runs.
+
+    Attributes:
+        seeds: seeds of every method (``seeds_by_scenario`` may give a scenario fewer).
+        episodes: training episodes per scenario.
+        betas: DAMAC's betas for Table III (0 and 1 are also Table I's DAMAC rows).
+        long_steps: Table II's episode length on Crossing Corridor.
+        max_steps: episode length per scenario (None: the scenario's own, 400 and 200).
+        overrides: Hydra overrides of every run (the experiment preset, budgets).
+        long_episodes: Table II's training episodes.
+    """
+
+    seeds: tuple[int, ...]
+    episodes: dict
+    betas: tuple[float, ...]
+    long_steps: int
+    long_episodes: int
+    max_steps: dict = field(default_factory=dict)
+    overrides: tuple[str, ...] = ()
+    seeds_by_scenario: dict = field(default_factory=dict)
+    bootstrap_reps: int = 2000  # rliable's resamples per interval (each costs scipy's Mann-Whitney U for P(X > Y))
+
+    def seeds_of(self, scenario: str) -> tuple[int, ...]:
+        return tuple(self.seeds_by_scenario.get(scenario, self.seeds))
+
+
+_QUIET = ("logger=none", "train.progress=false")
+SCALES = {
+    # every method, table and figure from runs of a few episodes on short episodes
+    "smoke": Scale(
+        seeds=(0, 1), episodes={"crossing_corridor": 4, "bottleneck": 4}, betas=(0.0, 1.0, 2.0),
+        long_steps=25, long_episodes=4, max_steps={"crossing_corridor": 20, "bottleneck": 20}, bootstrap_reps=100,
+        overrides=("experiment=quick", "env.num_envs=2", "train.eval_every=2", "train.eval_episodes=2",
+                   "train.heatmap_episodes=2", "train.batch_size=16", "train.buffer_size=1000",
+                   "train.steps_per_update=10", "train.checkpoint_every=2", *_QUIET)),
+    # about four hours on two cores (2 runs at a time, one thread each; measured cost per run of about
+    # 0.6 core-s per Bottleneck episode and 2.4 per Crossing Corridor episode, averaged over the methods):
+    # Bottleneck 3 seeds x 1000 episodes with beta in {0, 1, 2} (30 runs, ~300 core-min); Crossing
+    # Corridor and Table II 2 seeds x 100 episodes each (36 runs, ~170 core-min)
+    "small": Scale(
+        seeds=(0, 1, 2), episodes={"crossing_corridor": 100, "bottleneck": 1000}, betas=(0.0, 1.0, 2.0),
+        long_steps=500, long_episodes=100, seeds_by_scenario={"crossing_corridor": (0, 1)},
+        overrides=("experiment=paper", "train.eval_every=40", "train.checkpoint_every=100", *_QUIET)),
+    # section V: 10k episodes, 6 seeds, beta 0..6, Table II at 500 steps
+    "paper": Scale(
+        seeds=(0, 1, 2, 3, 4, 5), episodes={"crossing_corridor": 10_000, "bottleneck": 10_000},
+        betas=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0), long_steps=500, long_episodes=10_000,
+        overrides=("experiment=paper", "train.eval_every=200", "train.checkpoint_every=500", *_QUIET)),
+}
+_SUBDIR = "hydra.sweep.subdir=${env.name}/${hydra:runtime.choices.method}_beta${algo.beta}/seed${seed}"
+
+
+def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None) -> list[list[str]]:
+    """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
+    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names."""
+    keep = lambda names: [m for m in names if methods is None or m in methods]  # noqa: E731
+    commands = []
+
+    def add(group: str, names, scenario, episodes, extra):
+        if names:
+            seeds = "seed=" + ",".join(map(str, scale.seeds_of(scenario)))
+            commands.append([f"hydra.sweep.dir={out / 'runs' / group}", _SUBDIR, "resume=auto",
+                             f"method={','.join(names)}", f"env={scenario}", seeds, f"train.episodes={episodes}",
+                             *scale.overrides, *extra])
+
+    for scenario in scenarios:
+        steps = scale.max_steps.get(scenario)
+        length = [f"env.max_steps={steps}"] if steps else []
+        add("main", keep(DAMAC_METHODS), scenario, scale.episodes[scenario],
+            ["algo.beta=" + ",".join(f"{b:g}" for b in scale.betas), *length])
+        add("main", keep(BASELINES), scenario, scale.episodes[scenario], length)
+    if "crossing_corridor" in scenarios:
+        long = [f"env.max_steps={scale.long_steps}"]
+        add("long", keep(DAMAC_METHODS), "crossing_corridor", scale.long_episodes, ["algo.beta=0,1", *long])
+        add("long", keep(BASELINES), "crossing_corridor", scale.long_episodes, long)
+    return commands
+
+
+def launch(commands: list[list[str]], launcher: str, jobs: int, log: Path) -> None:
+    """Run each multirun through ``python -m torchrl_damac.train -m`` and the chosen Hydra launcher."""
+    launcher_args = [f"hydra/launcher={launcher}"]
+    if launcher == "joblib":
+        launcher_args.append(f"hydra.launcher.n_jobs={jobs}")
+    elif launcher == "ray_local":
+        launcher_args.append(f"hydra.launcher.ray.init.num_cpus={jobs}")
+    for k, overrides in enumerate(commands, 1):
+        command = [sys.executable, "-m", "torchrl_damac.train", "-m", *launcher_args, *overrides]
+        print(f"[{k}/{len(commands)}] {shlex.join(command[3:])}", flush=True)
+        with log.open("a") as f:
+            f.write(f"\n$ {shlex.join(command)}\n")
+            f.flush()
+            result = subprocess.run(command, stdout=f, stderr=subprocess.STDOUT)
+        if result.returncode:
+            raise SystemExit(f"reproduce: a multirun failed (exit {result.returncode}); see {log}")
+
+
+# ------------------------------------------------------------------ analysis
+def analyse(out: Path, reps: int = 2000) -> list[Path]:
+    """Every table and figure from the runs under ``out/runs``; returns the files written."""
+    from torchrl_damac.analysis.marl_eval import write_marl_eval
+    from torchrl_damac.analysis.paper_tables import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, table1_markdown, table3_markdown
+    from torchrl_damac.analysis.runs import find_runs
+
+    main_runs = find_runs(out / "runs" / "main") if (out / "runs" / "main").exists() else []
+    long_runs = find_runs(out / "runs" / "long") if (out / "runs" / "long").exists() else []
+    if not main_runs:
+        raise SystemExit(f"reproduce: no runs under {out / 'runs' / 'main'}; run without --analyse-only first")
+    table1_runs = [r for r in main_runs if r.algorithm != "damac" or r.beta in (0.0, 1.0)]
+    written = []
+    (out / "table1.md").write_text(table1_markdown(table1_runs, "Table I: training efficiency", PAPER_TABLE1, METHOD_ORDER,
+                                                     reps=reps))
+    written.append(out / "table1.md")
+    if long_runs:
+        steps = sorted({r.max_steps for r in long_runs})
+        (out / "table2.md").write_text(table1_markdown(
+            long_runs, f"Table II: Crossing Corridor with {', '.join(map(str, steps))}-step episodes", PAPER_TABLE2,
+            METHOD_ORDER, reps=reps))
+        written.append(out / "table2.md")
+    (out / "table3.md").write_text(table3_markdown([r for r in main_runs if r.algorithm == "damac"],
+                                                   "Table III: the effect of beta on DAMAC", PAPER_TABLE3))
+    written.append(out / "table3.md")
+    written.append(write_marl_eval(main_runs + long_runs, out / "results.json"))
+    written += _figures(table1_runs, out)
+    return written
+
+
+def _figures(runs, out: Path) -> list[Path]:
+
+    from torchrl_damac.analysis.plots import plot_heatmaps, plot_method_panels
+    from torchrl_damac.envs import get_scenario
+
+    written = []
+    panels = {}
+    for scenario in SCENARIOS:
+        curves = {}
+        for method in METHOD_ORDER:
+            group = [r for r in runs if r.scenario == scenario and r.method == method]
+            if group:
+                curves[method] = [(r.episodes, r.returns) for r in sorted(group, key=lambda r: r.seed)]
+        if curves:
+            panels[scenario.replace("_", " ").title()] = curves
+    written.append(plot_method_panels(panels, out / "fig2.png", "Fig. 2: greedy evaluation return, mean ± std over seeds"))
+    for figure, scenario in (("fig3.png", "crossing_corridor"), ("fig4.png", "bottleneck")):
+        damac = sorted((r for r in runs if r.scenario == scenario and r.method == "DAMAC"), key=lambda r: r.seed)
+        stages = _heatmap_stages(damac)
+        if stages:
+            positions, labels = zip(*stages)
+            written.append(plot_heatmaps(get_scenario(scenario), positions, labels, out / figure,
+                                         note=f"DAMAC, {len(damac)} seeds' greedy evaluation episodes together"))
+            gif = damac[0].path / "rollout.gif"
+            if gif.exists():
+                shutil.copyfile(gif, out / f"{scenario}.gif")
+                written.append(out / f"{scenario}.gif")
+    return written
+
+
+def _heatmap_stages(runs) -> list:
+    """``[(positions, label)]`` at the first, middle and last evaluation every run has saved."""
+    import numpy as np
+
+    if not runs:
+        return []
+    files = [sorted((r.path / "trajectories").glob("eval_*.npy")) for r in runs]
+    count = min(len(f) for f in files)
+    if count == 0:
+        return []
+    picks = {"(a) early": 0, "(b) middle": count // 2, "(c) late": count - 1}
+    stages, seen = [], set()
+    for name, k in picks.items():
+        if k in seen:
+            continue
+        seen.add(k)
+        positions = np.concatenate([np.load(f[k]) for f in files])
+        stages.append((positions, f"{name}: after {int(files[0][k].stem.split('_')[1])} episodes"))
+    return stages
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scale", choices=sorted(SCALES), required=True)
+    parser.add_argument("--out", type=Path, required=True, help="where runs, tables and figures go")
+    parser.add_argument("--launcher", default="joblib",
+                        help="Hydra launcher: joblib (default) | submitit_local | submitit_slurm_cpu | ray_local | ...")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs (joblib, ray_local)")
+    parser.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
+    parser.add_argument("--methods", nargs="+", choices=DAMAC_METHODS + BASELINES, default=None,
+                        help="only these conf/method names (default: all)")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the scale's seeds")
+    parser.add_argument("--episodes", type=int, default=None, help="replace the scale's episodes (every table)")
+    parser.add_argument("--betas", type=float, nargs="+", default=None, help="replace the scale's Table III betas")
+    parser.add_argument("--analyse-only", action="store_true", help="only the tables and figures, from DIR/runs")
+    parser.add_argument("--dry-run", action="store_true", help="print the multirun commands and stop")
+    args = parser.parse_args(argv)
+    scale = SCALES[args.scale]
+    if args.seeds:
+        scale = replace(scale, seeds=tuple(args.seeds), seeds_by_scenario={})
+    if args.betas:
+        scale = replace(scale, betas=tuple(args.betas))
+    if args.episodes:
+        scale = replace(scale, episodes={k: args.episodes for k in scale.episodes}, long_episodes=args.episodes)
+    out = args.out.resolve()
+    commands = sweeps(scale, out, tuple(args.scenarios), args.methods)
+    if args.dry_run:
+        for c in commands:
+            print(shlex.join(["damac-train", "-m", *c]))
+        return
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    if not args.analyse_only:
+        launch(commands, args.launcher, args.jobs, out / "reproduce.log")
+    run_seconds = time.perf_counter() - start
+    written = analyse(out, scale.bootstrap_reps)
+    _write_record(out, argv if argv is not None else sys.argv[1:], scale, args, run_seconds, commands)
+    print(f"reproduce: runs took {run_seconds / 60:.1f} min; wrote " + ", ".join(p.name for p in written)
+          + f" and reproduction.md into {out}")
+
+
+def _write_record(out: Path, argv, scale: Scale, args, run_seconds: float, commands) -> None:
+    """``reproduction.md``: the command, the scale, this sitting's wall time, the commit; appended per sitting."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent).stdout.strip() or "unknown"
+    except OSError:
+        commit = "unknown"
+    record = out / "reproduction.md"
+    if not record.exists():
+        record.write_text(f"# Reproduction at scale {args.scale}\n\nScale: `{json.dumps(scale.__dict__, default=list)}`\n\n"
+                          "Multirun commands:\n\n" + "".join(f"    damac-train -m {shlex.join(c)}\n" for c in commands)
+                          + "\nSittings (each one a run of the command below; finished runs are skipped):\n\n")
+    with record.open("a") as f:
+        what = "analysis only" if args.analyse_only else f"runs {run_seconds / 60:.1f} min wall"
+        f.write(f"- `python benchmarks/reproduce.py {shlex.join(argv)}` at commit {commit}, "
+                f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}: {what}\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+"""benchmarks/reproduce.py: a restarted sweep recomputes nothing that finished and resumes what did not;
+``--scale smoke`` writes every table and figure."""
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("rliable")
+pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
+
+ROOT = Path(__file__).resolve().parents[2]
+_spec = importlib.util.spec_from_file_location("reproduce", ROOT / "benchmarks" / "reproduce.py")
+reproduce = importlib.util.module_from_spec(_spec)
+sys.modules["reproduce"] = reproduce  # dataclasses look their module up while the class is made
+_spec.loader.exec_module(reproduce)
+
+
+def _episodes(run: Path) -> int:
+    return len((run / "train.csv").read_text().splitlines()) - 1
+
+
+def test_a_restarted_sweep_recomputes_nothing_that_finished(tmp_path):
+    base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "--betas", "1"]
+    damac = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0" / "seed0"
+    maac = tmp_path / "runs" / "main" / "bottleneck" / "maac_beta0.0" / "seed0"
+    reproduce.main(base + ["--methods", "damac", "maac", "--episodes", "2"])
+    assert _episodes(damac) == _episodes(maac) == 2
+    reproduce.main(base + ["--methods", "damac", "--episodes", "4"])  # the sweep at 4 episodes, half done
+    assert (_episodes(damac), _episodes(maac)) == (4, 2)
+    ours = lambda run: {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in run.rglob("*")  # noqa: E731
+                        if p.is_file() and ".hydra" not in p.parts}  # .hydra/: Hydra notes each invocation
+    finished = ours(damac)
+    first_eval = maac / "trajectories" / "eval_0000000.npy"
+    started = first_eval.stat().st_mtime_ns
+    maac_rows = (maac / "train.csv").read_text().splitlines()
+
+    reproduce.main(base + ["--methods", "damac", "maac", "--episodes", "4"])  # the restart
+
+    assert ours(damac) == finished
+    assert _episodes(maac) == 4
+    assert (maac / "train.csv").read_text().splitlines()[:3] == maac_rows  # continued, not redone
+    assert first_eval.stat().st_mtime_ns == started  # a fresh start would have evaluated episode 0 again
+    assert "is finished (4 episodes" in (tmp_path / "reproduce.log").read_text()
+    assert (tmp_path / "table1.md").exists()
+
+
+def test_smoke_scale_writes_every_table_and_figure(tmp_path):
+    reproduce.main(["--scale", "smoke", "--out", str(tmp_path)])
+    for name in ("table1.md", "table2.md", "table3.md", "fig2.png", "fig3.png", "fig4.png", "results.json",
+                 "bottleneck.gif", "crossing_corridor.gif", "reproduction.md"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    table1 = (tmp_path / "table1.md").read_text()
+    for method in reproduce.METHOD_ORDER:
+        assert table1.count(f"| {method} | 2 |") == 2, method  # both scenarios, both seeds
+    table2 = (tmp_path / "table2.md").read_text()
+    assert "25-step episodes" in table2 and table2.count("| 2 |") == len(reproduce.METHOD_ORDER)
+    table3 = (tmp_path / "table3.md").read_text()
+    assert table3.count("| | beta = 0 | beta = 1 | beta = 2 |") == 4  # two variants on two scenarios

@@ -1,0 +1,85 @@
+"""What restartable sweeps rely on: ``method=`` presets and ``resume=auto`` in a run's own directory."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from torchrl_damac.train.app import check_overrides, method_algorithm, to_run_config
+from torchrl_damac.train.config import register_configs
+
+TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=2", "train.eval_episodes=2", "train.batch_size=16",
+        "train.buffer_size=1000", "train.steps_per_update=10", "train.checkpoint_every=2", "train.progress=false",
+        "logger=none"]
+
+
+def compose_run(overrides):
+    register_configs()
+    with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
+        return to_run_config(compose(config_name="config", overrides=overrides))
+
+
+@pytest.mark.parametrize("method, algo, beta, entropy", [
+    ("damac", "damac", 1.0, 0.0), ("damac_ent", "damac", 1.0, 0.01), ("damac_quick", "damac", 2.0, 0.01),
+    ("maac", "maac", 0.0, 0.01), ("coma", "coma", 0.0, None), ("maddpg", "maddpg", 0.0, None),
+    ("mappo", "mappo", 0.0, 0.01),
+])
+def test_a_method_selects_its_algorithm_and_settings(method, algo, beta, entropy):
+    cfg = compose_run([f"method={method}"])
+    assert (cfg.algo.name, cfg.algo.beta) == (algo, beta)
+    if entropy is not None:
+        assert cfg.algo.entropy_coeff == entropy
+    assert method_algorithm(method) == algo
+    assert compose_run([f"method={method}", "algo.beta=3"]).algo.beta == 3.0  # the command line wins
+
+
+def test_the_quick_start_method_departs_from_the_paper_only_where_it_says():
+    quick, paper = compose_run(["method=damac_quick"]), compose_run([])
+    assert quick.env.lambda_floor == 0.0 and paper.env.lambda_floor == 0.5
+    assert quick.algo.entropy_coeff == 0.01 and paper.algo.entropy_coeff == 0.0
+
+
+def test_method_keys_are_checked_against_the_method_algorithm():
+    check_overrides(["method=maac", "algo.heads=2"])  # a MAAC key under method=maac
+    with pytest.raises(ValueError, match="config key algo.heads does not exist"):
+        check_overrides(["method=damac", "algo.heads=2"])
+    with pytest.raises(ValueError, match=r"method=nope is not allowed: known method configs are \[.*'damac'"):
+        check_overrides(["method=nope"])
+    check_overrides(["method=damac,maac", "algo.heads=2"])  # a sweep over methods: each run checks its own
+
+
+def _app(run_dir, *overrides):
+    return subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"hydra.run.dir={run_dir}", "resume=auto",
+                           *TINY, *overrides], capture_output=True, text=True)
+
+
+def test_auto_resume_starts_continues_skips_and_refuses_another_run(tmp_path):
+    run_dir = tmp_path / "run"
+    first = _app(run_dir, "train.episodes=2")
+    assert first.returncode == 0, first.stderr
+    first_eval = run_dir / "trajectories" / "eval_0000000.npy"
+    started = first_eval.stat().st_mtime_ns
+
+    more = _app(run_dir, "train.episodes=4")  # continues from the checkpoint at episode 2
+    assert more.returncode == 0, more.stderr
+    assert len((run_dir / "train.csv").read_text().splitlines()) == 1 + 4
+    assert first_eval.stat().st_mtime_ns == started  # not evaluated again from scratch
+
+    files = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts}
+    again = _app(run_dir, "train.episodes=4")
+    assert again.returncode == 0 and "is finished (4 episodes" in again.stderr
+    other = _app(run_dir, "train.episodes=4", "algo.beta=0")
+    assert other.returncode == 2
+    assert "holds a run with algo.beta=1.0, this command has algo.beta=0.0" in other.stderr
+    assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts} == files
+
+
+def test_auto_resume_without_a_checkpoint_starts_again_cleanly(tmp_path):
+    run_dir = tmp_path / "run"
+    assert _app(run_dir, "train.episodes=2").returncode == 0
+    reference = (run_dir / "eval.csv").read_text()
+    (run_dir / "checkpoint.pt").unlink()  # as if killed before its first checkpoint
+    assert _app(run_dir, "train.episodes=2").returncode == 0
+    assert (run_dir / "eval.csv").read_text() == reference  # the stale rows went, the same rows came back

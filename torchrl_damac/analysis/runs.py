@@ -1,0 +1,117 @@
+"""Reading finished runs of ``damac-train`` back: what each run is (method, scenario, seed) and its curves.
+
+A run directory holds ``config.yaml`` (the :class:`~torchrl_damac.train.config.RunConfig`), ``eval.csv``
+(one greedy evaluation per row) and ``eval_episodes.csv`` (every greedy episode of every evaluation).
+:func:`read_run` turns one into a :class:`Run`; :func:`method_label` names the run the way the paper's
+tables do, from its settings alone, so runs made by any command (a sweep, ``scripts/run.sh``, a cluster)
+are labelled alike.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ALGORITHM_TITLES", "Run", "method_label", "read_run", "find_runs"]
+
+#: the tables' names of the algorithms (``algo.name`` -> title)
+ALGORITHM_TITLES = {"damac": "DAMAC", "maac": "MAAC", "coma": "COMA", "maddpg": "MADDPG", "mappo": "MAPPO"}
+
+
+def _number(value: float) -> str:
+    """``1.0 -> "1"``, ``0.01 -> "0.01"``: a setting as it reads in a label."""
+    return f"{float(value):g}"
+
+
+def method_label(algo: dict) -> str:
+    """The tables' name of a run from its ``algo`` settings.
+
+    ``DAMAC`` is the paper's (beta = 1, no entropy term); other settings add a suffix in brackets:
+    ``DAMAC (beta=0)``, ``DAMAC (entropy 0.01)``, ``DAMAC (beta=0, entropy 0.01)``, ``DAMAC (beta=3)``.
+    A baseline at its own beta = 0 is its bare name (``MAAC``); with lambda it is ``MAAC (+lambda, beta=1)``.
+    """
+    name = algo["name"]
+    title = ALGORITHM_TITLES.get(name, name.upper())
+    beta = float(algo.get("beta", 0.0))
+    parts = []
+    if name == "damac":
+        if beta != 1.0:
+            parts.append(f"beta={_number(beta)}")
+        if float(algo.get("entropy_coeff", 0.0)) != 0.0:
+            parts.append(f"entropy {_number(algo['entropy_coeff'])}")
+    elif beta != 0.0:
+        parts.append(f"+lambda, beta={_number(beta)}")
+    return f"{title} ({', '.join(parts)})" if parts else title
+
+
+@dataclass
+class Run:
+    """One run's identity and curves.
+
+    Attributes:
+        path: the run directory.
+        method: the tables' name (:func:`method_label`).
+        variant: the method without its beta (``DAMAC`` or ``DAMAC (entropy 0.01)``), for Table III.
+        algorithm, beta, seed: from the config.
+        scenario: ``env.name``; ``max_steps`` the episode length the run used.
+        episodes: training episodes at each evaluation ``[K]``; ``env_steps`` ``[K]``.
+        returns: mean greedy return at each evaluation ``[K]``; ``success`` ``[K]``.
+        episode_returns: ``[K, E]`` the greedy episodes' returns (``E`` evaluation episodes), if logged.
+    """
+
+    path: Path
+    method: str
+    variant: str
+    algorithm: str
+    beta: float
+    seed: int
+    scenario: str
+    max_steps: int | None
+    episodes: np.ndarray
+    env_steps: np.ndarray
+    returns: np.ndarray
+    success: np.ndarray
+    episode_returns: np.ndarray | None = field(default=None, repr=False)
+
+
+def _read_csv(path: Path) -> list[dict]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def read_run(path) -> Run:
+    """A :class:`Run` from a run directory (``config.yaml`` and ``eval.csv`` must be there)."""
+    from omegaconf import OmegaConf
+
+    path = Path(path)
+    for name in ("config.yaml", "eval.csv"):
+        if not (path / name).exists():
+            raise FileNotFoundError(f"{path} holds no {name}: not a run directory of damac-train")
+    cfg = OmegaConf.to_container(OmegaConf.load(path / "config.yaml"))
+    rows = _read_csv(path / "eval.csv")
+    column = lambda key, rows=rows: np.array([float(r[key]) for r in rows])  # noqa: E731
+    episode_returns = None
+    if (path / "eval_episodes.csv").exists():
+        per_episode = _read_csv(path / "eval_episodes.csv")
+        by_eval: dict[float, list[float]] = {}
+        for r in per_episode:
+            by_eval.setdefault(float(r["episode"]), []).append(float(r["return"]))
+        if by_eval and len({len(v) for v in by_eval.values()}) == 1 and sorted(by_eval) == column("episode").tolist():
+            episode_returns = np.array([by_eval[e] for e in column("episode")])
+    algo = cfg["algo"]
+    return Run(
+        path=path, method=method_label(algo), variant=method_label({**algo, "beta": 1.0}),
+        algorithm=algo["name"], beta=float(algo.get("beta", 0.0)), seed=int(cfg["seed"]),
+        scenario=cfg["env"]["name"], max_steps=cfg["env"].get("max_steps"),
+        episodes=column("episode"), env_steps=column("env_steps"), returns=column("return"),
+        success=column("success"), episode_returns=episode_returns,
+    )
+
+
+def find_runs(root) -> list[Run]:
+    """Every run directory under ``root`` (a directory holding ``config.yaml`` and ``eval.csv``), sorted
+    by path."""
+    root = Path(root)
+    return [read_run(p.parent) for p in sorted(root.rglob("eval.csv")) if (p.parent / "config.yaml").exists()]
