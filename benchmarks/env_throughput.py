@@ -16,7 +16,7 @@ Measures, in one run and on one thread:
   collector would; the ``env.step`` loop is a detour from it, undone with ``env.set_state`` after
   each repeat (outside the timing);
 
-* mpe2 ``simple_spread_v3.parallel_env`` with N=3 and N=6 (one Python env, so B=1 only);
+* mpe2 ``simple_spread`` (v4, or v3 before mpe2 1.2) ``parallel_env`` with N=3 and N=6 (one Python env, so B=1 only);
 * VMAS (optional: skipped with a message when ``import vmas`` fails) on a scenario of the Crossing
   Corridor's geometry written in ``benchmarks/_vmas_peer.py``, through its ``env.step(actions)``
   with MPE's five discrete actions; a B whose ``--repeats`` loops would exceed ``--peer-budget``
@@ -88,7 +88,7 @@ class Loop:
     after: Callable[[], None] | None = None
 
 
-def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int) -> dict[str, float]:
+def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int, device="cpu") -> dict[str, float]:
     """Per loop, the median over ``repeats`` of the wall time of ``run(steps)`` divided by ``steps``.
 
     The repeats of the loops are interleaved (loop 1, loop 2, ..., loop 1, ...), so a load change on a
@@ -101,6 +101,8 @@ def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int) ->
                 loop.before()
             start = time.perf_counter()
             loop.run(steps)
+            if torch.device(device).type == "cuda":
+                torch.cuda.synchronize(device)  # queued kernels count
             times[name].append((time.perf_counter() - start) / steps)
             if loop.after:
                 loop.after()
@@ -108,7 +110,7 @@ def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int) ->
 
 
 # ----------------------------------------------------------------------------- ours
-def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: int, seed: int):
+def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: int, seed: int, device="cpu"):
     """Time the three paths of one env. Returns ``(Row, seconds of the first raw call)``.
 
     The raw loop carries its own state planes. ``step_and_maybe_reset`` follows one trajectory
@@ -118,10 +120,10 @@ def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: i
     """
     if compiled:
         torch._dynamo.reset()  # one env per compile: no cache hits or recompile limit from earlier envs
-    env = make_env(scenario, num_envs=batch, seed=seed, compile_step=compiled)
+    env = make_env(scenario, num_envs=batch, seed=seed, compile_step=compiled, device=device)
     n = env.n_agents
     generator = torch.Generator().manual_seed(seed)
-    actions = torch.randint(N_ACTIONS, (max(steps, WARMUP_STEPS), batch, n), generator=generator)  # [T, B, n]
+    actions = torch.randint(N_ACTIONS, (max(steps, WARMUP_STEPS), batch, n), generator=generator).to(device)  # [T, B, n]
     td = env.reset()
     x, y, vx, vy, gx, gy = env.state.unbind(0)  # planes [n, B]
     start = time.perf_counter()
@@ -156,8 +158,8 @@ def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: i
     loops = {"raw": Loop(raw), "env.step": Loop(step, leave_trajectory, rejoin_trajectory),
              "step_and_maybe_reset": Loop(step_and_maybe_reset)}
     graphs_before = _compiled_graphs()
-    median_seconds_per_call(loops, WARMUP_STEPS, 1)  # warm-up
-    row = Row(batch, n, median_seconds_per_call(loops, steps, repeats))
+    median_seconds_per_call(loops, WARMUP_STEPS, 1, device)  # warm-up
+    row = Row(batch, n, median_seconds_per_call(loops, steps, repeats, device))
     row.recompiles = _compiled_graphs() - graphs_before
     return row, first_call
 
@@ -219,10 +221,13 @@ def bench_vmas(batch: int, steps: int, repeats: int, budget: float, seed: int) -
 
 
 def bench_mpe2(n_agents: int, steps: int, repeats: int, seed: int) -> Row:
-    """mpe2 ``simple_spread_v3.parallel_env`` (one env): seconds per ``env.step(actions)``."""
-    from mpe2 import simple_spread_v3
+    """mpe2 ``simple_spread`` ``parallel_env`` (one env): seconds per ``env.step(actions)``."""
+    try:
+        from mpe2 import simple_spread_v4 as simple_spread  # mpe2 >= 1.2
+    except ImportError:
+        from mpe2 import simple_spread_v3 as simple_spread  # mpe2 1.1
 
-    env = simple_spread_v3.parallel_env(N=n_agents, max_cycles=10**9, continuous_actions=False)
+    env = simple_spread.parallel_env(N=n_agents, max_cycles=10**9, continuous_actions=False)
     env.reset(seed=seed)
     for k, agent in enumerate(env.agents):
         env.action_space(agent).seed(seed + k)
@@ -329,6 +334,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="seconds one peer measurement may take; longer ones are shortened, or skipped "
                              f"below {MIN_PEER_STEPS} steps")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--device", default="cpu", help="where our envs run (the VMAS and mpe2 peers stay on the CPU)")
     parser.add_argument("--quick", action="store_true",
                         help="smoke test: B=8, 20 steps, 1 repeat (overrides those options)")
     parser.add_argument("--out", default=None, help="also write the markdown report to this file")
@@ -365,6 +371,8 @@ def main(argv=None) -> None:
         f"- {versions()}, Python {platform.python_version()}",
         f"- CPU: {cpu_model()}, {os.cpu_count()} logical cores; torch threads: {torch.get_num_threads()}",
         f"- load average at start: {', '.join(f'{v:.2f}' for v in os.getloadavg())}",
+        f"- our envs on: {args.device}"
+        + (f" ({torch.cuda.get_device_name(args.device)})" if args.device.startswith("cuda") else ""),
         f"- steps per repeat: {args.steps}, repeats: {args.repeats} (median), warm-up: {WARMUP_STEPS} steps, "
         f"seed {args.seed}",
         "",
@@ -398,7 +406,8 @@ def main(argv=None) -> None:
         for scenario in args.scenarios:
             for mode in ("eager", "compiled"):
                 progress(f"ours {scenario} {mode} B={B}")
-                row, first = bench_ours(scenario, B, mode == "compiled", args.steps, args.repeats, args.seed)
+                row, first = bench_ours(scenario, B, mode == "compiled", args.steps, args.repeats, args.seed,
+                                        args.device)
                 ours[scenario, mode, B] = row
                 if mode == "compiled":
                     compile_seconds[scenario, B] = first
@@ -421,7 +430,7 @@ def main(argv=None) -> None:
                           "graphs); those rows include compile time", ""])
     mpe2_rate = {row.n_agents: row.env_steps_per_s("env.step") for row in mpe2_rows}
     for row in mpe2_rows:
-        emit(system_table(f"mpe2: simple_spread_v3 parallel_env (N={row.n_agents}, one env)", [row],
+        emit(system_table(f"mpe2: simple_spread parallel_env (N={row.n_agents}, one env)", [row],
                           ["env.step"]))
     if mpe2_missing:
         emit([mpe2_missing, ""])

@@ -107,17 +107,25 @@ def build(n_agents: int, obs_dim: int):
     return update
 
 
-def rate(fn, seconds: float, warmup: int = 3) -> float:
-    """Calls per second of ``fn`` (best of 3 windows of ``seconds / 3``)."""
+def _synchronize(device) -> None:
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def rate(fn, seconds: float, warmup: int = 3, device="cpu") -> float:
+    """Calls per second of ``fn`` (best of 3 windows of ``seconds / 3``); on a GPU each window ends with
+    a synchronisation, so queued kernels count."""
     for _ in range(warmup):
         fn()
+    _synchronize(device)
     best = 0.0
     for _ in range(3):
         count, start = 0, time.perf_counter()
-        while (elapsed := time.perf_counter() - start) < seconds / 3:
+        while time.perf_counter() - start < seconds / 3:
             fn()
             count += 1
-        best = max(best, count / elapsed)
+        _synchronize(device)
+        best = max(best, count / (time.perf_counter() - start))
     return best
 
 
@@ -230,23 +238,23 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
     return rows
 
 
-def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int):
+def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int, device="cpu"):
     """A zero-argument function running one update of algorithm ``name`` (see the module docstring)."""
     from torchrl_damac.algorithms import ALGORITHMS, build_algorithm
 
     cls = ALGORITHMS[name]
-    algo = build_algorithm(cls.config_class(beta=1.0), n_agents, obs_dim, N_ACTIONS)
+    algo = build_algorithm(cls.config_class(beta=1.0), n_agents, obs_dim, N_ACTIONS, device)
     if not algo.on_policy:
-        batch = make_batch(batch_size, n_agents, obs_dim)
+        batch = make_batch(batch_size, n_agents, obs_dim).to(device)
         if algo.reward_shaping is not None:
             algo.shape_rewards(batch)
         return lambda: algo.update(batch)
     episodes = 8  # collected episodes [8, batch / 8], flattened: the on-policy minibatch of 1024
-    data = make_batch(batch_size, n_agents, obs_dim).reshape(episodes, batch_size // episodes)
+    data = make_batch(batch_size, n_agents, obs_dim).reshape(episodes, batch_size // episodes).to(device)
     with torch.no_grad():
         data.update(algo.actor(data.select(("agents", "observation"))))  # logits, log-probs of the actions
         data.set(("agents", "action"), make_batch(batch_size, n_agents, obs_dim, seed=1)["agents", "action"]
-                 .reshape(episodes, -1, n_agents))
+                 .reshape(episodes, -1, n_agents).to(device))
     loss = algo.loss
     if name == "coma":
         loss.compute_value_target(data)
@@ -269,7 +277,7 @@ def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int):
     return ppo_step
 
 
-def measure_algorithms(seconds: float, batch_size: int) -> list[dict]:
+def measure_algorithms(seconds: float, batch_size: int, device="cpu") -> list[dict]:
     """One row per (algorithm, map), one thread, tuned runtime, in this process."""
     from torchrl_damac.algorithms import ALGORITHMS
 
@@ -279,9 +287,10 @@ def measure_algorithms(seconds: float, batch_size: int) -> list[dict]:
     for name in ALGORITHMS:
         for scenario, n, obs_dim in SIZES:
             torch.manual_seed(0)
-            update = algorithm_update(name, n, obs_dim, batch_size)
+            update = algorithm_update(name, n, obs_dim, batch_size, device)
             update()  # steady state: the first step also creates Adam's state
-            rows.append({"algorithm": name, "scenario": scenario, "agents": n, "ups": rate(update, seconds)})
+            rows.append({"algorithm": name, "scenario": scenario, "agents": n,
+                         "ups": rate(update, seconds, device=device)})
     return rows
 
 
@@ -299,10 +308,11 @@ def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
 
 def main_algorithms(args) -> None:
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, "
-          f"load average before: {load}\n")
+    where = torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else "cpu"
+    print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, device {args.device} "
+          f"({where}), load average before: {load}\n")
     cmd = [sys.executable, __file__, "--child-algorithms", "--seconds", str(args.seconds),
-           "--batch-size", str(args.batch_size)]
+           "--batch-size", str(args.batch_size), "--device", args.device]
     rows = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
     reference = maac_reference(args.maac_dir, args.seconds, args.batch_size) if args.maac_dir else {}
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
@@ -327,11 +337,12 @@ def main() -> None:
     parser.add_argument("--maac-dir", default=None,
                         help="with --algorithms: a checkout of shariqiqbal2810/MAAC (outside this repository) "
                              "to time in the same run")
+    parser.add_argument("--device", default="cpu", help="with --algorithms: where the networks and the batch live")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--child-algorithms", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child_algorithms:
-        print(json.dumps(measure_algorithms(args.seconds, args.batch_size)))
+        print(json.dumps(measure_algorithms(args.seconds, args.batch_size, args.device)))
         return
     if args.algorithms:
         main_algorithms(args)
