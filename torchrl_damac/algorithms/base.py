@@ -102,7 +102,8 @@ class Algorithm:
 
     # ------------------------------------------------------------ the interface
     def update(self, data: TensorDictBase) -> dict:
-        """Learn from ``data``; return float diagnostics (``gradient_steps``: the optimiser steps taken).
+        """Learn from ``data``; return diagnostics as 0-d tensors on the device (or floats), so that an update
+        never waits for the device; ``gradient_steps`` (an int) is the number of optimiser steps taken.
 
         Off-policy: ``data`` is one replay sample ``[batch]``. On-policy: one fresh batch of whole
         episodes ``[num_envs, T]``.
@@ -159,15 +160,15 @@ class Algorithm:
         return torch.optim.Adam(list(params), lr=lr, weight_decay=weight_decay,
                                 fused=self.device.type in ("cpu", "cuda"))
 
-    def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float]) -> float:
+    def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float]) -> Optional[torch.Tensor]:
         """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set, step; returns the
-        gradient norm before clipping (``nan`` when not clipped)."""
+        gradient norm before clipping as a 0-d tensor on the device (``None`` when not clipped)."""
         opt = self.optimisers[optimiser]
         opt.zero_grad(set_to_none=True)
         loss.backward()
-        norm = float("nan")
+        norm = None
         if max_norm is not None:
-            norm = float(torch.nn.utils.clip_grad_norm_(list(params), max_norm))
+            norm = torch.nn.utils.clip_grad_norm_(list(params), max_norm)
         opt.step()
         return norm
 
@@ -215,11 +216,11 @@ class OffPolicyActorCritic(Algorithm):
         loss_actor, actor_meta = self.loss.actor_loss(sample)
         self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm)
         self.target_updater.step()
-        out = {"gradient_steps": 1, "loss_actor": float(loss_actor.detach()),
-               "loss_qvalue": float(loss_qvalue.detach()),
-               "td_error": float(critic_meta["td_error"].abs().mean())}
+        # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per logged episode
+        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach(),
+               "td_error": critic_meta["td_error"].abs().mean()}
         if "advantage" in actor_meta:
-            out["advantage"] = float(actor_meta["advantage"].mean())
+            out["advantage"] = actor_meta["advantage"].mean()
         if "entropy" in actor_meta:
-            out["entropy"] = float(actor_meta["entropy"].mean())
+            out["entropy"] = actor_meta["entropy"].mean()
         return out

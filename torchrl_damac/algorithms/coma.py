@@ -94,13 +94,14 @@ class Coma(Algorithm):
                 self.critic_steps += 1
                 if self.critic_steps % c.target_update_interval == 0:
                     self.target_copy.step()
-                losses_q.append(float(loss_q.detach()))
-                td_errors.append(float(meta["td_error"].abs().mean()))
+                losses_q.append(loss_q.detach())
+                td_errors.append(meta["td_error"].abs().mean())
         loss_actor, actor_meta = self.loss.actor_loss(flat)
         self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), c.max_grad_norm)
-        return {"gradient_steps": len(losses_q) + 1, "loss_actor": float(loss_actor.detach()),
-                "loss_qvalue": sum(losses_q) / len(losses_q), "td_error": sum(td_errors) / len(td_errors),
-                "advantage": float(actor_meta["advantage"].mean()), "entropy": float(actor_meta["entropy"].mean()),
+        # 0-d tensors on the device (read once per logged episode by the Trainer)
+        return {"gradient_steps": len(losses_q) + 1, "loss_actor": loss_actor.detach(),
+                "loss_qvalue": torch.stack(losses_q).mean(), "td_error": torch.stack(td_errors).mean(),
+                "advantage": actor_meta["advantage"].mean(), "entropy": actor_meta["entropy"].mean(),
                 "epsilon": float(self._mixing.epsilon)}
 
     def _extra_state(self) -> dict:

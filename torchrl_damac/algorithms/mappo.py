@@ -96,8 +96,7 @@ class Mappo(Algorithm):
                 out = self.loss(flat[index])
                 total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self._step("actor_critic", total, params, c.max_grad_norm)
-                logs.append(tuple(float(out[k].detach()) for k in ("loss_objective", "loss_critic", "entropy")))
-        n = len(logs)
-        return {"gradient_steps": n, "loss_actor": sum(x[0] for x in logs) / n,
-                "loss_qvalue": sum(x[1] for x in logs) / n, "entropy": sum(x[2] for x in logs) / n,
-                "advantage": float(batch.get("advantage").mean())}
+                logs.append(torch.stack([out[k].detach() for k in ("loss_objective", "loss_critic", "entropy")]))
+        means = torch.stack(logs).mean(0)  # on the device; read once per logged episode by the Trainer
+        return {"gradient_steps": len(logs), "loss_actor": means[0], "loss_qvalue": means[1], "entropy": means[2],
+                "advantage": batch.get("advantage").mean()}

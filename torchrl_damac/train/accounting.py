@@ -9,6 +9,14 @@ from ..analysis.episodes import step_quantities
 
 __all__ = ["EpisodeAccounting", "TRAIN_COLUMNS"]
 
+
+def _mean(values: list):
+    """Mean of one update diagnostic over a batch's updates: a 0-d tensor (no host synchronisation) when
+    they are tensors, a float when they are numbers."""
+    if all(torch.is_tensor(v) for v in values):
+        return torch.stack([v.float() for v in values]).mean()
+    return float(np.mean([float(v) for v in values]))
+
 TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
                  "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
 # entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
@@ -35,12 +43,13 @@ class EpisodeAccounting:
             self.sums = {k: torch.zeros_like(v) for k, v in sums.items()}
         for k, v in sums.items():
             self.sums[k] += v
-        if losses:
+        if losses:  # kept on the device: read (one host synchronisation) only when an episode ends
             keys = [k for k in losses[0] if k != "gradient_steps"]
-            self.last_losses = {k: float(np.mean([d[k] for d in losses if k in d])) for k in keys}
+            self.last_losses = {k: _mean([d[k] for d in losses if k in d]) for k in keys}
         done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
         if not bool(done.any()):
             return []
+        losses_now = {k: float(v) for k, v in self.last_losses.items()}
         rows = []
         for e in torch.nonzero(done).flatten().tolist():
             counters["episodes"] += 1
@@ -49,13 +58,13 @@ class EpisodeAccounting:
                 "return": float(self.sums["reward"][e]), "success": float(q["at_goal"][e, -1]),
                 "collisions": float(self.sums["collisions"][e]),
                 "lambda": float(self.sums["lambda"][e] / sc.max_steps) if "lambda" in self.sums else "",
-                "wall_time": counters["wall_time"], **self.last_losses,
+                "wall_time": counters["wall_time"], **losses_now,
             })
         for v in self.sums.values():
             v[done] = 0
         return rows
 
-    def state_dict(self) -> dict:
+    def state_dict(self) -> dict:  # last_losses: floats or 0-d tensors
         return {"accum": self.sums, "last_losses": self.last_losses}
 
     def load_state_dict(self, state: dict) -> None:
