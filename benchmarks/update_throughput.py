@@ -238,12 +238,16 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
     return rows
 
 
-def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int, device="cpu"):
+#: rows beside the algorithms' own: (algorithm, config overrides)
+VARIANTS = {"damac (bf16)": ("damac", {"precision": "bf16"})}
+
+
+def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int, device="cpu", **config):
     """A zero-argument function running one update of algorithm ``name`` (see the module docstring)."""
     from torchrl_damac.algorithms import ALGORITHMS, build_algorithm
 
     cls = ALGORITHMS[name]
-    algo = build_algorithm(cls.config_class(beta=1.0), n_agents, obs_dim, N_ACTIONS, device)
+    algo = build_algorithm(cls.config_class(beta=1.0, **config), n_agents, obs_dim, N_ACTIONS, device)
     if not algo.on_policy:
         batch = make_batch(batch_size, n_agents, obs_dim).to(device)
         if algo.reward_shaping is not None:
@@ -284,10 +288,11 @@ def measure_algorithms(seconds: float, batch_size: int, device="cpu") -> list[di
     torch.set_num_threads(1)
     tune_cpu_runtime()
     rows = []
-    for name in ALGORITHMS:
+    variants = {name: (name, {}) for name in ALGORITHMS} | VARIANTS
+    for name, (algorithm, config) in variants.items():
         for scenario, n, obs_dim in SIZES:
             torch.manual_seed(0)
-            update = algorithm_update(name, n, obs_dim, batch_size, device)
+            update = algorithm_update(algorithm, n, obs_dim, batch_size, device, **config)
             update()  # steady state: the first step also creates Adam's state
             rows.append({"algorithm": name, "scenario": scenario, "agents": n,
                          "ups": rate(update, seconds, device=device)})

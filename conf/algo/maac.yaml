@@ -24,3 +24,4 @@ normalise_rewards: true # reference: rewards normalised per agent by the buffer'
 max_grad_norm: 0.5      # reference: policies' gradient clip
 critic_max_grad_norm: null  # null: reference's 10 * n_agents
 critic_weight_decay: 0.001  # reference: critic Adam weight_decay
+precision: fp32         # ours: fp32 | bf16 for the actor MLP (the attention critic stays float32)

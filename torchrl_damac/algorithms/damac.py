@@ -4,11 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
+
 from ..modules import make_actor, make_critic
 from ..objectives import DAMACLoss
 from .base import AlgoConfig, OffPolicyActorCritic
 
-__all__ = ["Damac", "DamacConfig"]
+__all__ = ["Damac", "DamacConfig", "PRECISIONS"]
+
+#: ``algo.precision`` -> the MLPs' compute dtype (None: the parameters' float32)
+PRECISIONS = {"fp32": None, "bf16": torch.bfloat16}
 
 
 @dataclass
@@ -24,11 +29,16 @@ class DamacConfig(AlgoConfig):
     # MAAC's reward normalisation: every sampled r_i becomes (r_i - mean_i) / std_i over the replay
     # buffer's stored rewards of agent i; beta * lambda is added unnormalised by the loss
     normalise_rewards: bool = False
+    # fp32 | bf16: the MLP networks' GEMMs and activations in bfloat16, float32 master weights and Adam
+    # (the actor's and the MLP critic's; MAAC's attention critic stays float32)
+    precision: str = "fp32"
 
     def validate(self) -> None:
         super().validate()
         if self.lambda_reading not in ("next", "current"):
             raise ValueError(f"config algo.lambda_reading={self.lambda_reading!r} is not allowed: next or current")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"config algo.precision={self.precision!r} is not allowed: {' or '.join(PRECISIONS)}")
 
 
 class Damac(OffPolicyActorCritic):
@@ -45,7 +55,8 @@ class Damac(OffPolicyActorCritic):
 
     def _networks(self) -> dict:
         c = self.cfg
-        return dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device)
+        return dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device,
+                    compute_dtype=PRECISIONS[c.precision])
 
     def _build_critic(self):
         return make_critic(self.n_agents, self.obs_dim, self.n_actions, **self._networks())

@@ -61,6 +61,7 @@ def make_actor(
     device: torch.device | str = "cpu",
     group: str = "agents",
     epsilon: float | None = None,
+    compute_dtype: torch.dtype | None = None,
 ) -> ProbabilisticActor:
     """Build the decentralised categorical actor used by :class:`~torchrl_damac.DAMACLoss`.
 
@@ -75,6 +76,8 @@ def make_actor(
         group: name of the agent group in the tensordicts (``"agents"``).
         epsilon: if set, the logits are those of the epsilon-mixed policy ``(1 - eps) softmax + eps / A``
             (:class:`EpsilonMixedLogits`, reachable as ``actor.module[0].module[1]``), for COMA.
+        compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the MLP's GEMMs and activations
+            (float32 parameters and logits; see :class:`BatchedMultiAgentMLP`).
 
     Returns:
         A :class:`~torchrl.modules.ProbabilisticActor` that reads ``(group, "observation")`` float
@@ -109,6 +112,7 @@ def make_actor(
         num_cells=num_cells,
         activation_class=nn.LeakyReLU,
         device=device,
+        compute_dtype=compute_dtype,
     )
     if epsilon is not None:
         policy_net = nn.Sequential(policy_net, EpsilonMixedLogits(epsilon))

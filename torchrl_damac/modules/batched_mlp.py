@@ -9,6 +9,11 @@ computes the same function in the *agent-major, feature-major* layout ``h[i, :, 
     h_{l+1}[i] = act(W_l[i] @ h_l[i] + b_l[i])        (one ``torch.bmm`` per layer)
 
 which is what the DAMAC update spends its time in (see ``benchmarks/update_throughput.py``).
+
+``compute_dtype=torch.bfloat16`` runs that forward (and so its backward) in bfloat16: the parameters
+stay float32 (the optimiser's master weights) and are cast at each call, the input is cast on the way
+in and the output back to the input's dtype on the way out. On CPUs with AMX the GEMMs are several
+times faster and the activations half the bytes; the values are bfloat16's (8 bits of mantissa).
 Shared or centralised networks, and MLPs with layers other than ``Linear`` and elementwise
 activations, use the parent's forward unchanged.
 """
@@ -60,7 +65,17 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
     """``MultiAgentMLP`` (same arguments, parameters and outputs) with a vmap-free per-agent forward.
 
     Input ``[*B, n, in]``, output ``[*B, n, out]``, as the parent.
+
+    Keyword Args:
+        compute_dtype: ``None`` (default: the parameters' dtype) or ``torch.bfloat16``, the dtype the
+            fast path computes in (see the module docstring); the parent's path ignores it.
     """
+
+    def __init__(self, *args, compute_dtype: torch.dtype | None = None, **kwargs):
+        if compute_dtype not in (None, torch.float32, torch.bfloat16):
+            raise ValueError(f"compute_dtype must be None, torch.float32 or torch.bfloat16, got {compute_dtype!r}")
+        super().__init__(*args, **kwargs)
+        self.compute_dtype = compute_dtype
 
     def _fast_path(self) -> bool:
         if self.share_params or self.centralized or not self.initialized:
@@ -74,10 +89,14 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         functional and target parameters) are the ones used.
         """
         layers = []
+        dtype = self.compute_dtype
         for index, module in enumerate(self._empty_net):
             if isinstance(module, nn.Linear):
                 p = self.params.get(str(index))
-                layers.append((p.get("weight"), p.get("bias")))
+                weight, bias = p.get("weight"), p.get("bias")
+                if dtype is not None:  # a cast per call: gradients reach the float32 parameters through it
+                    weight, bias = weight.to(dtype), bias.to(dtype)
+                layers.append((weight, bias))
             else:
                 layers.append(module)
         return layers
@@ -92,5 +111,7 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
             )
         *batch, n, n_in = x.shape
         h = x.reshape(-1, n, n_in).permute(1, 2, 0)  # [n, in, B]
+        if self.compute_dtype is not None:
+            h = h.to(self.compute_dtype)
         out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
-        return out.permute(2, 0, 1).contiguous().view(*batch, n, out.shape[1])
+        return out.permute(2, 0, 1).to(x.dtype).contiguous().view(*batch, n, out.shape[1])

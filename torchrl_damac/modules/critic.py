@@ -82,6 +82,8 @@ class CounterfactualCritic(nn.Module):
         num_cells: width of each hidden layer (128 in the paper).
         depth: number of hidden layers (2 in the paper).
         device: device of the parameters.
+        compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the per-agent MLP's GEMMs and
+            activations (float32 parameters and output; see :class:`BatchedMultiAgentMLP`).
 
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64) -> [*B, n, A] float`` with
@@ -98,6 +100,7 @@ class CounterfactualCritic(nn.Module):
         num_cells: int = 128,
         depth: int = 2,
         device: torch.device | str = "cpu",
+        compute_dtype: torch.dtype | None = None,
     ):
         super().__init__()
         self.n_agents = _check_positive_int("n_agents", n_agents)
@@ -117,6 +120,7 @@ class CounterfactualCritic(nn.Module):
             num_cells=_check_positive_int("num_cells", num_cells),
             activation_class=nn.LeakyReLU,
             device=torch.device(device),
+            compute_dtype=compute_dtype,
         )
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -139,21 +143,22 @@ class CounterfactualCritic(nn.Module):
                 f"{list(observation.shape)}, got {list(action.shape)}"
             )
         n_actions, joint = self.n_actions, n * obs_dim
-        layers = self.mlp.agent_layers()
+        layers = self.mlp.agent_layers()  # in the compute dtype
         weight, bias = layers[0]  # W1 [n, H, n*o + n*A], b1 [n, H]
-        joint_obs = observation.reshape(-1, joint)  # o = (o_1..o_n) flattened, [B, n*o]
+        dtype = weight.dtype
+        joint_obs = observation.reshape(-1, joint).to(dtype)  # o = (o_1..o_n) flattened, [B, n*o]
         # W1_obs[i] o for all agents in one GEMM ([n*H, n*o] @ [n*o, B] inside matmul) -> [n, H, B]; matmul's
         # result is not an autograd view, so the in-place ops below need no CopySlices in the backward
         h = torch.matmul(weight[..., :joint], joint_obs.t())
-        one_hot = F.one_hot(action.reshape(-1, n).long(), n_actions).to(observation.dtype)  # [B, n(j), A]
-        others = torch.ones(n, n, 1, 1, dtype=observation.dtype, device=observation.device)
+        one_hot = F.one_hot(action.reshape(-1, n).long(), n_actions).to(dtype)  # [B, n(j), A]
+        others = torch.ones(n, n, 1, 1, dtype=dtype, device=observation.device)
         others[torch.arange(n), torch.arange(n)] = 0.0  # others[i, j] = 1 if j != i
         # a_-i in feature-major layout: [n(i), n(j)*A, B], agent i's own slot zeroed
         others_actions = (one_hot.permute(1, 2, 0).unsqueeze(0) * others).reshape(n, n * n_actions, -1)
         # + W1_act[i] a_-i + b1[i]
         h = h.baddbmm_(weight[..., joint:], others_actions).add_(bias.unsqueeze(-1))
         out = agent_major_mlp(layers, h, start=1)  # [n, A, B]
-        return out.permute(2, 0, 1).contiguous().view(*batch, n, n_actions)
+        return out.permute(2, 0, 1).to(observation.dtype).contiguous().view(*batch, n, n_actions)
 
 
 def make_critic(
@@ -166,6 +171,7 @@ def make_critic(
     depth: int = 2,
     device: torch.device | str = "cpu",
     group: str = "agents",
+    compute_dtype: torch.dtype | None = None,
 ) -> TensorDictModule:
     """The :class:`CounterfactualCritic` as the ``qvalue_network`` of :class:`~torchrl_damac.DAMACLoss`.
 
@@ -185,7 +191,7 @@ def make_critic(
     """
     critic = CounterfactualCritic(
         n_agents, obs_dim, n_actions, share_params=share_params, num_cells=num_cells, depth=depth,
-        device=device,
+        device=device, compute_dtype=compute_dtype,
     )
     return TensorDictModule(
         critic,
