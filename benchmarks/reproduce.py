@@ -152,6 +152,10 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
     long_runs = find_runs(out / "runs" / "long") if (out / "runs" / "long").exists() else []
     if not main_runs:
         raise SystemExit(f"reproduce: no runs under {out / 'runs' / 'main'}; run without --analyse-only first")
+    unfinished = [r for r in main_runs + long_runs if not r.finished]
+    if unfinished:
+        print(f"reproduce: {len(unfinished)} of {len(main_runs) + len(long_runs)} runs are unfinished and enter the "
+              "tables as they stand (run the command again to finish them)", flush=True)
     table1_runs = [r for r in main_runs if r.algorithm != "damac" or r.beta in (0.0, 1.0)]
     written = []
     (out / "table1.md").write_text(table1_markdown(table1_runs, "Table I: training efficiency", PAPER_TABLE1, METHOD_ORDER,

@@ -16,15 +16,17 @@ pytest.importorskip("rliable")
 
 
 def write_run(root, name, returns, *, algo="damac", beta=1.0, entropy=0.0, seed=0, scenario="bottleneck",
-              max_steps=None, per_episode=None, every=100):
+              max_steps=None, per_episode=None, every=100, target=None):
     """A run directory as damac-train leaves it: config.yaml, eval.csv and eval_episodes.csv."""
     path = root / name
     path.mkdir(parents=True)
     algo_cfg = {"name": algo, "beta": beta}
     if algo in ("damac", "maac"):
         algo_cfg["entropy_coeff"] = entropy
-    OmegaConf.save(OmegaConf.create({"algo": algo_cfg, "seed": seed,
-                                     "env": {"name": scenario, "max_steps": max_steps}}), path / "config.yaml")
+    cfg = {"algo": algo_cfg, "seed": seed, "env": {"name": scenario, "max_steps": max_steps}}
+    if target is not None:
+        cfg["train"] = {"episodes": target}
+    OmegaConf.save(OmegaConf.create(cfg), path / "config.yaml")
     episodes = [k * every for k in range(len(returns))]
     with (path / "eval.csv").open("w", newline="") as f:
         w = csv.writer(f)
@@ -138,6 +140,16 @@ def test_table3_measures_every_beta_against_the_best_mean_over_betas(tmp_path):
     assert "### DAMAC: h_rew = 100" in text
     assert "| highest reward | 50 ± 0 | 100 ± 0 | 93 ± 0 |" in text
     assert "| episodes to 90% of h_rew | not reached (0/1) | 200 (1/1) | 100 (1/1) |" in text
+
+
+def test_unfinished_runs_are_named_in_the_tables(tmp_path):
+    write_run(tmp_path, "done", [0, 1, 2, 3, 4], seed=0, target=400)  # last evaluation at episode 400
+    write_run(tmp_path, "running", [0, 1, 2], seed=1, target=400)  # still training: last at 200
+    runs = find_runs(tmp_path)
+    assert [r.finished for r in runs] == [True, False]
+    text = table1_markdown(runs, "T", {}, ["DAMAC"], window=1, reps=50)
+    assert "**1 of 2 runs are unfinished** and enter as they stand (DAMAC)" in text
+    assert "(1 of 2 runs unfinished, as they stand)" in table3_markdown(runs, "T3", {}, window=1)
 
 
 # ----------------------------------------------------------------- marl-eval

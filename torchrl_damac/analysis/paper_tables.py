@@ -110,9 +110,12 @@ def table1_markdown(runs: Sequence[Run], title: str, paper: dict, method_order: 
         cells = {m: summarise_method(by_method[m], 0.95, None, window, hold)
                  for m in _order(by_method, method_order)}
         episodes = min(c.last_episode for c in cells.values())
+        unfinished = [r for r in scenario_runs if not r.finished]
+        warning = (f" **{len(unfinished)} of {len(scenario_runs)} runs are unfinished** and enter as they stand "
+                   f"({', '.join(sorted({r.method for r in unfinished}))})." if unfinished else "")
         lines += [f"## {scenario}", "",
                   f"Greedy evaluation return (sum over agents and steps), smoothed over {window} evaluations; "
-                  f"runs of {episodes:.0f} episodes.", "",
+                  f"runs of {episodes:.0f} episodes or more.{warning}", "",
                   "| method | seeds | highest reward (mean ± std) | episodes to 95% (median, reached/seeds) "
                   "| paper: highest reward | paper: episodes to 95% |", "|---|---|---|---|---|---|"]
         for method, cell in cells.items():
@@ -147,11 +150,13 @@ def table3_markdown(runs: Sequence[Run], title: str, paper: dict, window: int = 
         for variant, variant_runs in sorted(_group(scenario_runs, lambda r: r.variant).items()):
             by_beta = _group(variant_runs, lambda r: r.beta)
             betas = sorted(by_beta)
+            unfinished = sum(not r.finished for r in variant_runs)
             highest = {b: summarise_method(by_beta[b], window=window, hold=hold) for b in betas}
             h_rew = max(c.highest_mean_std[0] for c in highest.values())
             cells = {b: summarise_method(by_beta[b], 0.9, h_rew, window, hold) for b in betas}
             header = " | ".join(f"beta = {b:g}" for b in betas)
-            lines += [f"### {variant}: h_rew = {h_rew:.0f}", "", f"| | {header} |", "|---|" + "---|" * len(betas)]
+            note = f" ({unfinished} of {len(variant_runs)} runs unfinished, as they stand)" if unfinished else ""
+            lines += [f"### {variant}: h_rew = {h_rew:.0f}{note}", "", f"| | {header} |", "|---|" + "---|" * len(betas)]
             lines.append("| seeds | " + " | ".join(str(len(cells[b].seeds)) for b in betas) + " |")
             lines.append("| highest reward | " + " | ".join(_fmt_mean_std(*cells[b].highest_mean_std) for b in betas) + " |")
             lines.append("| episodes to 90% of h_rew | " + " | ".join(format_episodes(cells[b].episodes_to)

@@ -59,6 +59,7 @@ class Run:
         episodes: training episodes at each evaluation ``[K]``; ``env_steps`` ``[K]``.
         returns: mean greedy return at each evaluation ``[K]``; ``success`` ``[K]``.
         episode_returns: ``[K, E]`` the greedy episodes' returns (``E`` evaluation episodes), if logged.
+        target_episodes: the run's ``train.episodes`` (``finished`` once its last evaluation reaches it).
     """
 
     path: Path
@@ -74,6 +75,12 @@ class Run:
     returns: np.ndarray
     success: np.ndarray
     episode_returns: np.ndarray | None = field(default=None, repr=False)
+    target_episodes: int | None = None
+
+    @property
+    def finished(self) -> bool:
+        """The run has evaluated after its last episode (an unfinished run is still being trained)."""
+        return self.target_episodes is None or (len(self.episodes) > 0 and self.episodes[-1] >= self.target_episodes)
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -107,6 +114,7 @@ def read_run(path) -> Run:
         scenario=cfg["env"]["name"], max_steps=cfg["env"].get("max_steps"),
         episodes=column("episode"), env_steps=column("env_steps"), returns=column("return"),
         success=column("success"), episode_returns=episode_returns,
+        target_episodes=cfg.get("train", {}).get("episodes"),
     )
 
 
