@@ -209,21 +209,15 @@ def _heatmap_stages(runs) -> list:
     """``[(positions, label)]`` at the first, middle and last evaluation every run has saved."""
     import numpy as np
 
+    from torchrl_damac.analysis.plots import heatmap_stages
+
     if not runs:
         return []
     files = [sorted((r.path / "trajectories").glob("eval_*.npy")) for r in runs]
     count = min(len(f) for f in files)
-    if count == 0:
-        return []
-    picks = {"(a) early": 0, "(b) middle": count // 2, "(c) late": count - 1}
-    stages, seen = [], set()
-    for name, k in picks.items():
-        if k in seen:
-            continue
-        seen.add(k)
-        positions = np.concatenate([np.load(f[k]) for f in files])
-        stages.append((positions, f"{name}: after {int(files[0][k].stem.split('_')[1])} episodes"))
-    return stages
+    return [(np.concatenate([np.load(f[k]) for f in files]),
+             f"{name}: after {int(files[0][k].stem.split('_')[1])} episodes") for name, k in heatmap_stages(count)
+            ] if count else []
 
 
 def main(argv=None) -> None:

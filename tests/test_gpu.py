@@ -63,8 +63,8 @@ def test_damac_loss_on_cuda_matches_the_cpu():
         (out["loss_actor"] + out["loss_qvalue"]).backward()
         # q_mean (Q at the buffer's actions) involves no sampling; the losses do (other RNG streams)
         results[device] = float(out["q_mean"])
-        assert all(p.grad is not None and p.grad.device.type == device for p in loss.parameters() if p.requires_grad
-                   and p.grad is not None)
+        grads = [p.grad for p in loss.parameters() if p.grad is not None]
+        assert grads and all(g.device.type == device for g in grads)
     assert results["cuda"] == pytest.approx(results["cpu"], rel=1e-4, abs=1e-5)
 
 

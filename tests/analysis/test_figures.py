@@ -10,7 +10,7 @@ from torchrl_damac.analysis.plots import plot_heatmaps
 from torchrl_damac.analysis.video import episode_frames, write_gif
 from torchrl_damac.envs import get_scenario
 from torchrl_damac.envs.render import AGENT_COLOURS
-from torchrl_damac.train.loop import _distinct_stages
+from torchrl_damac.analysis.plots import heatmap_stages
 
 
 @pytest.fixture
@@ -46,10 +46,10 @@ def test_heatmaps_have_a_colour_bar_areas_and_an_empty_floor(tmp_path, saved_fig
 
 
 def test_heatmap_stages_are_distinct_evaluations():
-    assert _distinct_stages(5) == [("(a) early", 0), ("(b) middle", 2), ("(c) late", 4)]
-    assert _distinct_stages(3) == [("(a) early", 0), ("(b) middle", 1), ("(c) late", 2)]
-    assert _distinct_stages(2) == [("(a) early", 0), ("(b) middle", 1)]
-    assert _distinct_stages(1) == [("(a) early", 0)]
+    assert heatmap_stages(5) == [("(a) early", 0), ("(b) middle", 2), ("(c) late", 4)]
+    assert heatmap_stages(3) == [("(a) early", 0), ("(b) middle", 1), ("(c) late", 2)]
+    assert heatmap_stages(2) == [("(a) early", 0), ("(b) middle", 1)]
+    assert heatmap_stages(1) == [("(a) early", 0)]
 
 
 def test_gif_holds_the_episode_drawn_by_the_renderer(tmp_path):

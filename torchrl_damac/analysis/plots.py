@@ -13,7 +13,8 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from ..envs.scenario import Scenario  # noqa: E402
 
-__all__ = ["moving_average", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds", "plot_method_panels"]
+__all__ = ["moving_average", "heatmap_stages", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds",
+           "plot_method_panels"]
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -25,6 +26,18 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     idx = np.arange(1, values.size + 1)
     lo = np.maximum(0, idx - window)
     return (csum[idx] - csum[lo]) / (idx - lo)
+
+
+def heatmap_stages(n_evaluations: int) -> list[tuple[str, int]]:
+    """Which evaluations the heatmaps show (paper Figs. 3-4): first, middle and last, each once, as
+    ``[(label, index)]``."""
+    picks = {"(a) early": 0, "(b) middle": n_evaluations // 2, "(c) late": n_evaluations - 1}
+    stages, seen = [], set()
+    for stage, k in picks.items():
+        if k not in seen:
+            seen.add(k)
+            stages.append((stage, k))
+    return stages
 
 
 def plot_reward_curve(train: dict, evaluation: dict, path: Path, title: str = "") -> Path:

@@ -32,7 +32,7 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType
 
 from ..algorithms import build_algorithm
-from ..analysis.plots import plot_heatmaps, plot_reward_curve
+from ..analysis.plots import heatmap_stages, plot_heatmaps, plot_reward_curve
 from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS, EpisodeAccounting
 from .builders import build_buffer, build_env
@@ -311,7 +311,7 @@ class Trainer:
         plot_reward_curve(self.train_table.read(), self.eval_table.read(), self.run_dir / "reward_curve.png", title)
         files = sorted((self.run_dir / "trajectories").glob("eval_*.npy"))
         if files:
-            stages = _distinct_stages(len(files))
+            stages = heatmap_stages(len(files))
             note = "" if len(stages) == 3 else (
                 f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
             labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
@@ -324,17 +324,6 @@ class Trainer:
         """``rollout.gif``: the first greedy evaluation episode of the current policy, about ``frames`` frames."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
         return write_rollout_gif(self.scenario, data, path or self.run_dir / "rollout.gif", frames)
-
-
-def _distinct_stages(n_evaluations: int) -> list[tuple[str, int]]:
-    """Which evaluations the heatmaps show: first, middle and last, each once."""
-    picks = {"(a) early": 0, "(b) middle": n_evaluations // 2, "(c) late": n_evaluations - 1}
-    stages, seen = [], set()
-    for stage, k in picks.items():
-        if k not in seen:
-            seen.add(k)
-            stages.append((stage, k))
-    return stages
 
 
 def _progress(enabled: bool, total: int, initial: int, desc: str):
