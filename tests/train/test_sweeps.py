@@ -1,6 +1,7 @@
 """What restartable sweeps rely on: ``method=`` presets and ``resume=auto`` in a run's own directory."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -81,5 +82,22 @@ def test_auto_resume_without_a_checkpoint_starts_again_cleanly(tmp_path):
     assert _app(run_dir, "train.episodes=2").returncode == 0
     reference = (run_dir / "eval.csv").read_text()
     (run_dir / "checkpoint.pt").unlink()  # as if killed before its first checkpoint
+    (run_dir / "finished.json").unlink()
     assert _app(run_dir, "train.episodes=2").returncode == 0
     assert (run_dir / "eval.csv").read_text() == reference  # the stale rows went, the same rows came back
+
+
+def test_a_finished_run_kept_without_its_checkpoint_is_skipped_not_retrained(tmp_path):
+    """A sweep committed to git keeps its runs' tables and ``finished.json`` but not ``checkpoint.pt``."""
+    run_dir = tmp_path / "run"
+    assert _app(run_dir, "train.episodes=2").returncode == 0
+    assert json.loads((run_dir / "finished.json").read_text())["episodes"] == 2
+    (run_dir / "checkpoint.pt").unlink()
+    files = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts}
+    again = _app(run_dir, "train.episodes=2")
+    assert again.returncode == 0 and "is finished (2 episodes" in again.stderr
+    longer = _app(run_dir, "train.episodes=4")
+    assert longer.returncode == 2 and "finished run of 2 episodes kept without its checkpoint.pt" in longer.stderr
+    other = _app(run_dir, "train.episodes=2", "algo.beta=0")
+    assert other.returncode == 2 and "holds a run with algo.beta=1.0" in other.stderr
+    assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts} == files

@@ -19,6 +19,7 @@ when it is finished), so that the same sweep command can be run again after an i
 """
 from __future__ import annotations
 
+import json
 import sys
 import typing
 from pathlib import Path
@@ -30,6 +31,9 @@ CONFIG_GROUPS = ("env", "algo", "logger", "experiment", "method")
 
 #: ``resume=auto``: continue in this run's own directory if it holds a checkpoint, else start there
 AUTO_RESUME = "auto"
+#: written into a run directory when a run has trained all its episodes: ``{"episodes", "env_steps",
+#: "updates"}``; with it, ``resume=auto`` skips the run even if its checkpoint.pt was not kept
+FINISHED_MARKER = "finished.json"
 
 
 def to_run_config(dict_config):
@@ -69,6 +73,9 @@ def checkpoint_episodes(resume) -> int:
 
     path = Path(resume)
     path = path / "checkpoint.pt" if path.is_dir() else path
+    marker = path.parent / FINISHED_MARKER
+    if not path.exists() and marker.exists():  # a finished run kept without its checkpoint (a committed sweep)
+        return int(json.loads(marker.read_text())["episodes"])
     if not path.exists():
         raise ValueError(f"resume={str(resume)!r}: no checkpoint.pt there yet; the run has not reached its "
                          "first checkpoint (train.checkpoint_every), start it again instead")
@@ -180,7 +187,9 @@ def auto_resumed_config(cfg, run_dir: Path):
     from .tables import CsvTable
 
     run_dir = Path(run_dir)
-    if not (run_dir / "checkpoint.pt").exists():
+    has_checkpoint = (run_dir / "checkpoint.pt").exists()
+    marker = run_dir / FINISHED_MARKER
+    if not has_checkpoint and not marker.exists():
         for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
             if (run_dir / name).exists():
                 CsvTable.clear(run_dir / name)
@@ -194,6 +203,12 @@ def auto_resumed_config(cfg, run_dir: Path):
         raise ValueError(f"resume=auto: {run_dir} holds a run with {key}={_lookup(saved, key)!r}, this command "
                          f"has {key}={_lookup(now, key)!r} ({len(differences)} setting(s) differ); use another "
                          "run directory (hydra.run.dir / hydra.sweep.dir) or resume=<dir> to continue that run")
+    if not has_checkpoint:
+        done = json.loads(marker.read_text())["episodes"]
+        if done < cfg.train.episodes:
+            raise ValueError(f"resume=auto: {run_dir} holds a finished run of {done} episodes kept without its "
+                             f"checkpoint.pt, so it cannot be trained on to train.episodes={cfg.train.episodes}; "
+                             "use another run directory")
     return dataclasses.replace(cfg, resume=str(run_dir))
 
 

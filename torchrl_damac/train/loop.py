@@ -21,6 +21,7 @@ K more episodes after a resume equal episodes K+1.. of an unbroken run.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -297,7 +298,16 @@ class Trainer:
             progress.close()
             collector.shutdown()
         self.write_figures()
+        if self.counters["episodes"] >= t.episodes:
+            self._write_finished_marker()
         return last_eval or {}
+
+    def _write_finished_marker(self) -> None:
+        """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or not)."""
+        from .app import FINISHED_MARKER
+
+        done = {k: self.counters[k] for k in ("episodes", "env_steps", "updates") if k in self.counters}
+        (self.run_dir / FINISHED_MARKER).write_text(json.dumps(done) + "\n")
 
     def _next_multiple(self, every: int) -> int:
         if not every:
