@@ -77,6 +77,10 @@ class Algorithm:
         cfg: the algorithm's config (a subclass of :class:`AlgoConfig`).
         n_agents, obs_dim, n_actions: the environment's sizes.
         device: where the networks live.
+        replicas: independent copies of the method trained side by side (``train.num_seeds``; only
+            where ``supports_replicas``). Each batch is then replica-major: of its ``M`` rows, rows
+            ``[r*M/R, (r+1)*M/R)`` are replica r's; losses are reduced per replica and summed, so replica
+            r's gradient is that of its own mean loss, and the diagnostics are ``[R]`` tensors.
     """
 
     config_class: ClassVar[type] = AlgoConfig
@@ -86,13 +90,20 @@ class Algorithm:
     lambda_through_loss: ClassVar[bool] = False
     #: one line for logs and plots
     title: ClassVar[str] = ""
+    #: True: ``replicas > 1`` trains that many independent copies side by side (``train.num_seeds``)
+    supports_replicas: ClassVar[bool] = False
 
     loss: LossModule
     actor: torch.nn.Module
     optimisers: dict
 
-    def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu"):
+    def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu", replicas: int = 1):
         cfg.validate()
+        if replicas != 1 and not self.supports_replicas:
+            raise ValueError(f"train.num_seeds={replicas} is not allowed with algo.name={cfg.name!r}: seeds side by "
+                             "side in one process need a method with replicated networks (damac); run one "
+                             "process per seed instead (train.num_seeds=1)")
+        self.replicas = int(replicas)
         self.cfg = cfg
         self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions
         self.device = torch.device(device)
@@ -187,8 +198,8 @@ class OffPolicyActorCritic(Algorithm):
     #: MAAC's reward normalisation of every replay sample (read by the off-policy loop)
     normalise_rewards: bool = False
 
-    def __init__(self, cfg, n_agents, obs_dim, n_actions, device="cpu"):
-        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
+    def __init__(self, cfg, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         self.loss = self._build_loss()
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.optimisers = self.make_optimisers()
@@ -210,6 +221,8 @@ class OffPolicyActorCritic(Algorithm):
         return 0.0
 
     def update(self, sample: TensorDictBase) -> dict:
+        if self.replicas > 1:
+            return self._update_replicas(sample)
         loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
         self._step("critic", loss_qvalue, self.loss.qvalue_network_params.values(True, True),
                    self.critic_max_grad_norm)
@@ -223,4 +236,27 @@ class OffPolicyActorCritic(Algorithm):
             out["advantage"] = actor_meta["advantage"].mean()
         if "entropy" in actor_meta:
             out["entropy"] = actor_meta["entropy"].mean()
+        return out
+
+    def _update_replicas(self, sample: TensorDictBase) -> dict:
+        """:meth:`update` of R replicas on their replica-major sample ``[R*B]``: per-sample losses (the loss
+        built with ``reduction="none"``) are averaged within each replica and summed over replicas, so each
+        replica's parameters get the gradient of its own mean loss and nothing from the others."""
+        if self.cfg.max_grad_norm is not None or self.critic_max_grad_norm is not None:
+            raise ValueError("gradient clipping (algo.max_grad_norm) is not supported with train.num_seeds > 1: "
+                             "one norm over all replicas' parameters would couple them")
+        R = self.replicas
+        per_replica = lambda x: x.reshape(R, -1).mean(1)  # noqa: E731  [R*B, ...] -> [R]
+        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)  # [R*B]
+        loss_qvalue = per_replica(loss_qvalue)
+        self._step("critic", loss_qvalue.sum(), self.loss.qvalue_network_params.values(True, True), None)
+        loss_actor, actor_meta = self.loss.actor_loss(sample)
+        loss_actor = per_replica(loss_actor)
+        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True), None)
+        self.target_updater.step()
+        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach(),
+               "td_error": per_replica(critic_meta["td_error"].abs())}
+        for key in ("advantage", "entropy"):
+            if key in actor_meta:
+                out[key] = per_replica(actor_meta[key])
         return out

@@ -47,16 +47,24 @@ class Damac(OffPolicyActorCritic):
     config_class = DamacConfig
     lambda_through_loss = True
     title = "DAMAC"
+    supports_replicas = True
 
-    def __init__(self, cfg: DamacConfig, n_agents, obs_dim, n_actions, device="cpu"):
+    def __init__(self, cfg: DamacConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         self.normalise_rewards = cfg.normalise_rewards
-        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
+        if replicas > 1 and (cfg.normalise_rewards or cfg.share_params):
+            key = "normalise_rewards" if cfg.normalise_rewards else "share_params"
+            raise ValueError(f"config algo.{key}=true is not allowed with train.num_seeds={replicas}: replicas "
+                             "need per-agent networks and their own reward statistics; use train.num_seeds=1")
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         self.actor = self.loss.actor_network
 
     def _networks(self) -> dict:
         c = self.cfg
-        return dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device,
+        nets = dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device,
                     compute_dtype=PRECISIONS[c.precision])
+        if self.replicas > 1:
+            nets["replicas"] = self.replicas
+        return nets
 
     def _build_critic(self):
         return make_critic(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
@@ -69,4 +77,5 @@ class Damac(OffPolicyActorCritic):
         actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
         return DAMACLoss(actor, self._build_critic(), beta=c.beta, lambda_reading=c.lambda_reading,
                          lambda_in_actor=c.lambda_in_actor, entropy_coeff=c.entropy_coeff,
-                         entropy_in_target=c.entropy_in_target, **self._loss_options())
+                         entropy_in_target=c.entropy_in_target, **self._loss_options(),
+                         **({"reduction": "none"} if self.replicas > 1 else {}))  # reduced per replica in update

@@ -61,6 +61,7 @@ class Maac(Damac):
 
     config_class = MaacConfig
     title = "MAAC"
+    supports_replicas = False  # the attention critic has no replica dimension yet
 
     def _build_critic(self):
         c = self.cfg

@@ -89,6 +89,9 @@ class NavigationEnv(EnvBase):
         self._goal = torch.zeros(*B, n, 2, device=device, dtype=dtype)  # [B, n, 2] copy of (gx, gy)
         self.steps = torch.zeros(*B, dtype=torch.int64, device=device)
         self._generator = torch.Generator(device=device)
+        # k > 1: every reset draws B/k episodes and repeats them k times, block after block (the same
+        # evaluation episodes for k replicas of a policy side by side; see train/replicas.py)
+        self.repeat_episodes = 1
         self._restored = False
         self._set_seed(seed)
 
@@ -165,7 +168,12 @@ class NavigationEnv(EnvBase):
         if self._restored:  # the first reset after restore() keeps the restored state
             self._restored = False
             return self._output(self._observe(), self.pos)
-        start, goal = self.world.sample_episode(B, self._generator, separate=self.separate_spawns)  # [B, n, 2] each
+        k = self.repeat_episodes
+        if B % k:
+            raise ValueError(f"repeat_episodes={k} must divide the batch of {B} envs")
+        start, goal = self.world.sample_episode(B // k, self._generator, separate=self.separate_spawns)  # [B/k, n, 2]
+        if k > 1:
+            start, goal = start.repeat(k, 1, 1), goal.repeat(k, 1, 1)  # [B, n, 2] each
         fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0).contiguous()  # [6, n, B]
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():

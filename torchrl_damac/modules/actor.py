@@ -62,6 +62,7 @@ def make_actor(
     group: str = "agents",
     epsilon: float | None = None,
     compute_dtype: torch.dtype | None = None,
+    replicas: int = 1,
 ) -> ProbabilisticActor:
     """Build the decentralised categorical actor used by :class:`~torchrl_damac.DAMACLoss`.
 
@@ -78,6 +79,8 @@ def make_actor(
             (:class:`EpsilonMixedLogits`, reachable as ``actor.module[0].module[1]``), for COMA.
         compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the MLP's GEMMs and activations
             (float32 parameters and logits; see :class:`BatchedMultiAgentMLP`).
+        replicas: independent copies of the actors side by side (``train.num_seeds``); the batch is then
+            replica-major (see :class:`BatchedMultiAgentMLP`).
 
     Returns:
         A :class:`~torchrl.modules.ProbabilisticActor` that reads ``(group, "observation")`` float
@@ -113,6 +116,7 @@ def make_actor(
         activation_class=nn.LeakyReLU,
         device=device,
         compute_dtype=compute_dtype,
+        replicas=replicas,
     )
     if epsilon is not None:
         policy_net = nn.Sequential(policy_net, EpsilonMixedLogits(epsilon))

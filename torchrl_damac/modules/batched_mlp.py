@@ -16,6 +16,11 @@ in and the output back to the input's dtype on the way out. On CPUs with AMX the
 times faster and the activations half the bytes; the values are bfloat16's (8 bits of mantissa).
 Shared or centralised networks, and MLPs with layers other than ``Linear`` and elementwise
 activations, use the parent's forward unchanged.
+
+``replicas=R`` holds R independent copies of the n agents' networks (``train.num_seeds``: seeds side
+by side in one process): the parameters have R*n rows, replica r's agent i in row ``r*n + i``, and the
+leading batch is *replica-major*: of the ``M`` flattened batch rows, rows ``[r*M/R, (r+1)*M/R)`` belong
+to replica r. One ``bmm`` per layer still computes every replica's every agent; replicas share nothing.
 """
 from __future__ import annotations
 
@@ -24,7 +29,7 @@ import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MultiAgentMLP
 
-__all__ = ["BatchedMultiAgentMLP", "agent_major_mlp"]
+__all__ = ["BatchedMultiAgentMLP", "agent_major_mlp", "split_replicas"]
 
 # activations that act elementwise, so they can run in any layout
 _ELEMENTWISE = (nn.LeakyReLU, nn.ReLU, nn.Tanh, nn.ELU, nn.GELU, nn.SiLU, nn.Sigmoid, nn.Identity)
@@ -69,13 +74,25 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
     Keyword Args:
         compute_dtype: ``None`` (default: the parameters' dtype) or ``torch.bfloat16``, the dtype the
             fast path computes in (see the module docstring); the parent's path ignores it.
+        replicas: independent copies of the agents' networks (default 1); with ``R > 1`` the input's
+            flattened batch must split into R replica-major blocks (see the module docstring), and the
+            networks must be per-agent (``share_params=False``, ``centralized=False``).
     """
 
-    def __init__(self, *args, compute_dtype: torch.dtype | None = None, **kwargs):
+    def __init__(self, *args, compute_dtype: torch.dtype | None = None, replicas: int = 1, **kwargs):
         if compute_dtype not in (None, torch.float32, torch.bfloat16):
             raise ValueError(f"compute_dtype must be None, torch.float32 or torch.bfloat16, got {compute_dtype!r}")
+        if not isinstance(replicas, int) or isinstance(replicas, bool) or replicas < 1:
+            raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
+        if replicas > 1:
+            if kwargs.get("share_params") or kwargs.get("centralized"):
+                raise ValueError("replicas > 1 needs per-agent networks (share_params=False, centralized=False)")
+            n_agents = kwargs.pop("n_agents")
+            kwargs["n_agents"] = replicas * n_agents  # R*n parameter rows, each initialised independently
         super().__init__(*args, **kwargs)
         self.compute_dtype = compute_dtype
+        self.replicas = replicas
+        self.agents_per_replica = self.n_agents // replicas
 
     def _fast_path(self) -> bool:
         if self.share_params or self.centralized or not self.initialized:
@@ -105,13 +122,36 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         if not self._fast_path():
             return super().forward(*inputs)
         x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
-        if x.ndim < 2 or x.shape[-2] != self.n_agents:
+        if x.ndim < 2 or x.shape[-2] != self.agents_per_replica:
             raise ValueError(
-                f"Multi-agent network expected input with shape[-2]={self.n_agents}, got {list(x.shape)}"
+                f"Multi-agent network expected input with shape[-2]={self.agents_per_replica}, got {list(x.shape)}"
             )
         *batch, n, n_in = x.shape
+        if self.replicas > 1:
+            return self._forward_replicas(x)
         h = x.reshape(-1, n, n_in).permute(1, 2, 0)  # [n, in, B]
         if self.compute_dtype is not None:
             h = h.to(self.compute_dtype)
         out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
         return out.permute(2, 0, 1).to(x.dtype).contiguous().view(*batch, n, out.shape[1])
+
+    def _forward_replicas(self, x: torch.Tensor) -> torch.Tensor:
+        """``x`` ``[*B, n, in]`` whose flattened batch is R replica-major blocks -> ``[*B, n, out]``."""
+        *batch, n, n_in = x.shape
+        R = self.replicas
+        h = split_replicas(x.reshape(-1, n, n_in), R)  # [R, M/R, n, in]
+        h = h.permute(0, 2, 3, 1).reshape(R * n, n_in, -1)  # [R*n, in, M/R]: row r*n + i is replica r's agent i
+        if self.compute_dtype is not None:
+            h = h.to(self.compute_dtype)
+        out = agent_major_mlp(self.agent_layers(), h)  # [R*n, out, M/R]
+        n_out = out.shape[1]
+        out = out.view(R, n, n_out, -1).permute(0, 3, 1, 2)  # [R, M/R, n, out]
+        return out.to(x.dtype).contiguous().view(*batch, n, n_out)
+
+
+def split_replicas(x: torch.Tensor, replicas: int) -> torch.Tensor:
+    """``x`` ``[M, ...]`` as ``[R, M/R, ...]`` (its R replica-major blocks), or a ``ValueError`` if R does not divide M."""
+    if x.shape[0] % replicas:
+        raise ValueError(f"a batch of {x.shape[0]} rows does not split into {replicas} replicas (train.num_seeds): "
+                         "the batch must hold the same number of rows for every replica, replica-major")
+    return x.reshape(replicas, x.shape[0] // replicas, *x.shape[1:])

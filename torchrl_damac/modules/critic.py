@@ -30,7 +30,7 @@ import torch.nn.functional as F
 from tensordict.nn import TensorDictModule
 from torch import nn
 from .actor import _check_positive_int
-from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp
+from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp, split_replicas
 
 __all__ = ["CounterfactualCritic", "counterfactual_inputs", "make_critic"]
 
@@ -84,6 +84,8 @@ class CounterfactualCritic(nn.Module):
         device: device of the parameters.
         compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the per-agent MLP's GEMMs and
             activations (float32 parameters and output; see :class:`BatchedMultiAgentMLP`).
+        replicas: independent copies of the critics side by side (``train.num_seeds``): the batch is
+            replica-major and replica r's critic reads only replica r's rows (see :class:`BatchedMultiAgentMLP`).
 
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64) -> [*B, n, A] float`` with
@@ -101,6 +103,7 @@ class CounterfactualCritic(nn.Module):
         depth: int = 2,
         device: torch.device | str = "cpu",
         compute_dtype: torch.dtype | None = None,
+        replicas: int = 1,
     ):
         super().__init__()
         self.n_agents = _check_positive_int("n_agents", n_agents)
@@ -121,7 +124,9 @@ class CounterfactualCritic(nn.Module):
             activation_class=nn.LeakyReLU,
             device=torch.device(device),
             compute_dtype=compute_dtype,
+            replicas=replicas,
         )
+        self.replicas = replicas
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         if observation.shape[-2:] != (self.n_agents, self.obs_dim):
@@ -142,6 +147,8 @@ class CounterfactualCritic(nn.Module):
                 f"action must have shape {[*batch, n]} (batch, n_agents) to match observation "
                 f"{list(observation.shape)}, got {list(action.shape)}"
             )
+        if self.replicas > 1:
+            return self._forward_replicas(observation, action)
         n_actions, joint = self.n_actions, n * obs_dim
         layers = self.mlp.agent_layers()  # in the compute dtype
         weight, bias = layers[0]  # W1 [n, H, n*o + n*A], b1 [n, H]
@@ -160,6 +167,28 @@ class CounterfactualCritic(nn.Module):
         out = agent_major_mlp(layers, h, start=1)  # [n, A, B]
         return out.permute(2, 0, 1).to(observation.dtype).contiguous().view(*batch, n, n_actions)
 
+    def _forward_replicas(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """:meth:`_forward_factorised` for R replica-major blocks of the batch: replica r's critics (rows
+        ``r*n .. r*n + n-1`` of the parameters) see only replica r's joint observations and actions."""
+        *batch, n, obs_dim = observation.shape
+        R, n_actions, joint = self.replicas, self.n_actions, n * obs_dim
+        layers = self.mlp.agent_layers()
+        weight, bias = layers[0]  # W1 [R*n, H, n*o + n*A], b1 [R*n, H]
+        dtype, hidden = weight.dtype, weight.shape[1]
+        joint_obs = split_replicas(observation.reshape(-1, joint).to(dtype), R)  # [R, M/R, n*o]
+        # W1_obs[r, i] o_r for every replica and agent: one bmm [R, n*H, n*o] @ [R, n*o, M/R] -> [R*n, H, M/R]
+        w_obs = weight[..., :joint].reshape(R, n * hidden, joint)
+        h = torch.bmm(w_obs, joint_obs.transpose(1, 2)).view(R * n, hidden, -1)
+        one_hot = split_replicas(F.one_hot(action.reshape(-1, n).long(), n_actions).to(dtype), R)  # [R, M/R, n, A]
+        others = torch.ones(n, n, 1, 1, dtype=dtype, device=observation.device)
+        others[torch.arange(n), torch.arange(n)] = 0.0  # others[i, j] = 1 if j != i
+        # a_-i per replica, feature-major: [R, n(i), n(j)*A, M/R] -> [R*n, n*A, M/R]
+        others_actions = (one_hot.permute(0, 2, 3, 1).unsqueeze(1) * others).reshape(R * n, n * n_actions, -1)
+        h = h.baddbmm_(weight[..., joint:], others_actions).add_(bias.unsqueeze(-1))
+        out = agent_major_mlp(layers, h, start=1)  # [R*n, A, M/R]
+        out = out.view(R, n, n_actions, -1).permute(0, 3, 1, 2)  # [R, M/R, n, A]
+        return out.to(observation.dtype).contiguous().view(*batch, n, n_actions)
+
 
 def make_critic(
     n_agents: int,
@@ -172,6 +201,7 @@ def make_critic(
     device: torch.device | str = "cpu",
     group: str = "agents",
     compute_dtype: torch.dtype | None = None,
+    replicas: int = 1,
 ) -> TensorDictModule:
     """The :class:`CounterfactualCritic` as the ``qvalue_network`` of :class:`~torchrl_damac.DAMACLoss`.
 
@@ -191,7 +221,7 @@ def make_critic(
     """
     critic = CounterfactualCritic(
         n_agents, obs_dim, n_actions, share_params=share_params, num_cells=num_cells, depth=depth,
-        device=device, compute_dtype=compute_dtype,
+        device=device, compute_dtype=compute_dtype, replicas=replicas,
     )
     return TensorDictModule(
         critic,

@@ -14,7 +14,7 @@ def _mean(values: list):
     """Mean of one update diagnostic over a batch's updates: a 0-d tensor (no host synchronisation) when
     they are tensors, a float when they are numbers."""
     if all(torch.is_tensor(v) for v in values):
-        return torch.stack([v.float() for v in values]).mean()
+        return torch.stack([v.float() for v in values]).mean(0)  # [] or, with replicas, [R]
     return float(np.mean([float(v) for v in values]))
 
 TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
@@ -27,10 +27,16 @@ class EpisodeAccounting:
 
     Returns are the environment's own rewards (``("next", "agents", "reward")`` of the collected data,
     never a shaped copy), so every algorithm is logged on the same scale.
+
+    Args:
+        scenario: the env's scenario (radii, episode length).
+        replica: with seeds side by side (``train.num_seeds``), this replica's index: the update
+            diagnostics are then ``[R]`` tensors and its row reads entry ``replica``.
     """
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, replica: int | None = None):
         self.scenario = scenario
+        self.replica = replica
         self.sums = None  # {quantity: [E]} over the running episodes
         self.last_losses: dict = {}
 
@@ -49,7 +55,8 @@ class EpisodeAccounting:
         done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
         if not bool(done.any()):
             return []
-        losses_now = {k: float(v) for k, v in self.last_losses.items()}
+        losses_now = {k: float(v if self.replica is None or not torch.is_tensor(v) or v.ndim == 0 else v[self.replica])
+                      for k, v in self.last_losses.items()}
         rows = []
         for e in torch.nonzero(done).flatten().tolist():
             counters["episodes"] += 1

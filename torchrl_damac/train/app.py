@@ -113,7 +113,15 @@ def run(cfg, run_dir) -> dict:
             return {}
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(OmegaConf.structured(cfg), run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
-    logger = make_logger(cfg, run_dir)
+    if cfg.train.num_seeds == 1:
+        logger = make_logger(cfg, run_dir)
+        loggers = [logger]
+    else:  # one logger per replica, in its seed<k>/ directory
+        from .replicas import replica_seeds
+
+        seeds = replica_seeds(cfg.seed, cfg.train.num_seeds)
+        loggers = [make_logger(dataclasses.replace(cfg, seed=k), run_dir / f"seed{k}") for k in seeds]
+        logger = None if all(lg is None for lg in loggers) else loggers
     trainer = Trainer(dataclasses.replace(cfg, resume=None), run_dir, logger=logger)
     d = trainer.algorithm.describe()
     print(f"{d['algorithm']} ({d['learns']}, {d['loss']}, networks {d['networks']}; lambda: {d['lambda']}, "
@@ -123,9 +131,12 @@ def run(cfg, run_dir) -> dict:
     try:
         result = trainer.train()
     finally:
-        if cfg.logger.backend == "wandb" and logger is not None:
-            logger.experiment.finish()
-    print(f"run directory: {run_dir.resolve()}\n  metrics: train.csv, eval.csv   curve: reward_curve.png   "
+        if cfg.logger.backend == "wandb":
+            for lg in loggers:
+                if lg is not None:
+                    lg.experiment.finish()
+    where = "" if cfg.train.num_seeds == 1 else f" (one seed<k>/ per seed; checkpoint.pt of all {cfg.train.num_seeds} here)"
+    print(f"run directory: {run_dir.resolve()}{where}\n  metrics: train.csv, eval.csv   curve: reward_curve.png   "
           f"heatmaps: heatmaps.png   checkpoint: checkpoint.pt")
     return result
 

@@ -69,6 +69,9 @@ class TrainConfig:
     heatmap_episodes: int = 8  # evaluation episodes whose positions make one heatmap
     progress: bool = True  # tqdm progress bar
     threads: int = 1  # torch intra-op threads
+    # seeds side by side in one process: seed, seed+1, ..., seed+num_seeds-1 as independent replicas, each
+    # writing <run_dir>/seed<k>/ (off-policy DAMAC; train/replicas.py says what the replicas share: nothing)
+    num_seeds: int = 1
 
 
 @dataclass
@@ -127,9 +130,14 @@ class RunConfig:
             bad("train.batch_size", t.batch_size, "must be >= 1")
         if t.batch_size > t.buffer_size:
             bad("train.batch_size", t.batch_size, f"must not exceed train.buffer_size={t.buffer_size}")
-        for key in ("steps_per_update", "updates_per_cycle", "eval_episodes", "threads"):
+        for key in ("steps_per_update", "updates_per_cycle", "eval_episodes", "threads", "num_seeds"):
             if getattr(t, key) < 1:
                 bad(f"train.{key}", getattr(t, key), "must be >= 1")
+        if t.num_seeds > 1:
+            if not ALGORITHMS[a.name].supports_replicas:
+                supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
+                bad("train.num_seeds", t.num_seeds, f"seeds side by side are supported for algo.name in {supported}, "
+                    f"not {a.name!r}: run one process per seed (train.num_seeds=1)")
         if t.steps_per_batch is not None and t.steps_per_batch < 1:
             bad("train.steps_per_batch", t.steps_per_batch, "must be >= 1 or null")
         for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):

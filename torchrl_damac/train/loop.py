@@ -17,6 +17,10 @@ greedy evaluation), ``eval_episodes.csv`` (one row per greedy episode of each ev
 ``checkpoint.pt`` and ``config.yaml``, whatever the algorithm. A checkpoint holds weights, targets,
 optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
 K more episodes after a resume equal episodes K+1.. of an unbroken run.
+
+With ``train.num_seeds=R`` the same loop trains R independent replicas (seeds ``seed .. seed+R-1``) side by
+side, each writing those files into ``<run_dir>/seed<k>/`` (see :mod:`torchrl_damac.train.replicas`); the
+counters (episodes, env steps, updates) are per replica, and equal across replicas.
 """
 from __future__ import annotations
 
@@ -35,13 +39,13 @@ from torchrl.envs.utils import ExplorationType
 from ..algorithms import build_algorithm
 from ..analysis.plots import heatmap_stages, plot_heatmaps, plot_reward_curve
 from ..runtime import tune_cpu_runtime
-from .accounting import TRAIN_COLUMNS, EpisodeAccounting
+from .accounting import TRAIN_COLUMNS
 from .builders import build_buffer, build_env
 from .checkpoints import buffer_state, read_checkpoint, restore_buffer, write_checkpoint
 from .config import RunConfig
-from .evaluation import (EVAL_COLUMNS, EVAL_EPISODE_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions,
-                         write_rollout_gif)
-from .tables import CsvTable, rewind_logger
+from .evaluation import EVAL_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions, write_rollout_gif
+from .replicas import ReplicaRecords, build_replica_buffer, replica_seeds, seed_replica_parameters
+from .tables import rewind_logger
 
 __all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
@@ -52,38 +56,84 @@ class Trainer:
     Args:
         cfg: the validated run configuration (``cfg.algo`` picks the algorithm).
         run_dir: where artifacts go (created).
-        logger: an optional TorchRL logger (``CSVLogger``, ``WandbLogger``...) receiving the same scalars.
+        logger: an optional TorchRL logger (``CSVLogger``, ``WandbLogger``...) receiving the same scalars;
+            with ``train.num_seeds=R > 1``, a sequence of R loggers (one per replica) or ``None``.
     """
 
     def __init__(self, cfg: RunConfig, run_dir, logger=None):
         self.cfg = cfg.validate()
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "trajectories").mkdir(exist_ok=True)
-        self.logger = logger
         t = cfg.train
+        R = self.num_replicas = t.num_seeds
         torch.set_num_threads(t.threads)
         tune_cpu_runtime()  # flush denormals, keep freed memory (see torchrl_damac/runtime.py)
         torch.manual_seed(cfg.seed)
-        self.env = build_env(cfg, cfg.env.num_envs, seed=cfg.seed)
-        self.eval_env = build_env(cfg, t.eval_episodes, seed=t.eval_seed)
+        self.env = build_env(cfg, R * cfg.env.num_envs, seed=cfg.seed)  # replica-major rollouts
+        self.eval_env = build_env(cfg, R * t.eval_episodes, seed=t.eval_seed)
+        self.eval_env.base_env.repeat_episodes = R  # every replica on the single run's evaluation episodes
         self.scenario = self.env.base_env.scenario
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
-        self.algorithm = build_algorithm(cfg.algo, self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
+        sizes = (self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
+        self.algorithm = build_algorithm(cfg.algo, *sizes, replicas=R)
+        if R > 1:  # replica r starts from the networks the single run of seed + r starts from
+            singles = []
+            for seed in replica_seeds(cfg.seed, R):
+                torch.manual_seed(seed)
+                singles.append(build_algorithm(cfg.algo, *sizes))
+            seed_replica_parameters(self.algorithm, singles)
+            torch.manual_seed(cfg.seed)
         on_policy = self.algorithm.on_policy
         # on-policy: whole episodes per batch; off-policy: short batches, validated to divide an episode
         self.steps_per_batch = self.scenario.max_steps if on_policy else cfg.steps_per_batch(self.scenario.max_steps)
-        self.buffer = None if on_policy else build_buffer(cfg)
+        if on_policy:
+            self.buffer = None
+        elif R == 1:
+            self.buffer = build_buffer(cfg)
+        else:
+            self.buffer = build_replica_buffer(t.buffer_size, t.batch_size, R, cfg.device)
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
-        self.accounting = EpisodeAccounting(self.scenario)
-        self.train_table = CsvTable(self.run_dir / "train.csv", TRAIN_COLUMNS)
-        self.eval_table = CsvTable(self.run_dir / "eval.csv", EVAL_COLUMNS)
-        self.eval_episode_table = CsvTable(self.run_dir / "eval_episodes.csv", EVAL_EPISODE_COLUMNS)
+        if R == 1:
+            self.records = [ReplicaRecords.create(cfg.seed, self.run_dir, self.scenario, None, logger)]
+        else:
+            loggers = list(logger) if logger is not None else [None] * R
+            self.records = [ReplicaRecords.create(seed, self.run_dir / f"seed{seed}", self.scenario, r, loggers[r])
+                            for r, seed in enumerate(replica_seeds(cfg.seed, R))]
+            self._write_replica_configs()
         self._stored_keys = None
         self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
-        self._logger_skip_through = -1  # episodes the logger already holds (set on resume)
         self._resume_rng = None
+
+    # one replica's records under the names of a single run (replica 0's when there are several)
+    @property
+    def logger(self):
+        return self.records[0].logger
+
+    @property
+    def accounting(self):
+        return self.records[0].accounting
+
+    @property
+    def train_table(self):
+        return self.records[0].train_table
+
+    @property
+    def eval_table(self):
+        return self.records[0].eval_table
+
+    @property
+    def eval_episode_table(self):
+        return self.records[0].eval_episode_table
+
+    def _write_replica_configs(self) -> None:
+        """Each replica's ``config.yaml``: the single run of its seed (``train.num_seeds=1``)."""
+        from omegaconf import OmegaConf
+
+        for record in self.records:
+            single = dataclasses.replace(self.cfg, seed=record.seed,
+                                         train=dataclasses.replace(self.cfg.train, num_seeds=1), resume=None)
+            OmegaConf.save(OmegaConf.structured(single), record.run_dir / "config.yaml")
 
     # the algorithm's parts, under the names TorchRL users look for
     @property
@@ -116,7 +166,7 @@ class Trainer:
         MAAC skips, and does not defer, the cycles before that.
         """
         t = self.cfg.train
-        envs, steps = batch_shape[0], batch_shape[-1]
+        envs, steps = batch_shape[0] // self.num_replicas, batch_shape[-1]  # one replica's rollouts
         k = np.arange(1, steps + 1)
         after = env_steps_before + k * envs
         crossed = after // t.steps_per_update - (after - envs) // t.steps_per_update
@@ -163,19 +213,23 @@ class Trainer:
                 wanted |= {unravel_key(("next", "agents", "lambda"))}
             keys = batch.keys(True, True)
             self._stored_keys = [k for k in keys if wanted is None or k in wanted]
-        self.buffer.extend(batch.select(*self._stored_keys).reshape(-1))
+        data = batch.select(*self._stored_keys)
+        if self.num_replicas == 1:
+            self.buffer.extend(data.reshape(-1))
+        else:  # [R*E, T] -> [E*T, R]: every replica's transitions in its own column
+            self.buffer.extend(data.reshape(self.num_replicas, -1).permute(1, 0).contiguous())
         self._reward_stats = None
 
     def _learn_off_policy(self, batch: TensorDictBase) -> list[dict]:
         cycles = self._update_cycles_due(self.counters["env_steps"], len(self.buffer), batch.shape)
         self._store(batch)
-        self.counters["env_steps"] += batch.numel()
+        self.counters["env_steps"] += batch.numel() // self.num_replicas
         return [self.update() for _ in range(cycles * self.cfg.train.updates_per_cycle)]
 
     # -------------------------------------------------------- on-policy updates
     def _learn_on_policy(self, batch: TensorDictBase) -> list[dict]:
         """The algorithm learns from this batch of whole episodes ``[E, T]`` once."""
-        self.counters["env_steps"] += batch.numel()
+        self.counters["env_steps"] += batch.numel() // self.num_replicas
         data = self.algorithm.shape_rewards(batch.clone()) if self.algorithm.reward_shaping else batch
         out = self.algorithm.update(data)
         self.counters["updates"] += out.get("gradient_steps", 1)
@@ -183,13 +237,23 @@ class Trainer:
 
     # --------------------------------------------------------------- evaluation
     @torch.no_grad()
-    def evaluate(self) -> tuple[dict, list[dict]]:
-        """Greedy episodes on the fixed evaluation seeds: ``(eval.csv row, eval_episodes.csv rows)``;
-        saves their positions for the heatmaps."""
+    def evaluate(self) -> list[tuple[dict, list[dict]]]:
+        """Greedy episodes on the fixed evaluation seeds, per replica: ``[(eval.csv row, eval_episodes.csv
+        rows)]``; saves their positions for the heatmaps."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
-        positions = heatmap_positions(data, self.cfg.train.heatmap_episodes)
-        np.save(self.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
-        return evaluation_summary(data, self.scenario, self.counters)
+        results = []
+        for record, part in zip(self.records, self._replica_parts(data)):
+            positions = heatmap_positions(part, self.cfg.train.heatmap_episodes)
+            np.save(record.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
+            results.append(evaluation_summary(part, self.scenario, self.counters))
+        return results
+
+    def _replica_parts(self, data: TensorDictBase) -> list[TensorDictBase]:
+        """A replica-major batch ``[R*E, ...]`` as each replica's ``[E, ...]`` (the batch itself when R = 1)."""
+        if self.num_replicas == 1:
+            return [data]
+        rows = data.shape[0] // self.num_replicas
+        return [data[r * rows:(r + 1) * rows] for r in range(self.num_replicas)]
 
     # -------------------------------------------------------------- checkpoints
     def checkpoint_path(self) -> Path:
@@ -205,7 +269,8 @@ class Trainer:
             "optimisers": algo_state["optimisers"],
             "algorithm": algo_state["extra"],
             "env": self.env.base_env.snapshot(),
-            **self.accounting.state_dict(),
+            **(self.accounting.state_dict() if self.num_replicas == 1
+               else {"replica_accounting": [r.accounting.state_dict() for r in self.records]}),
             "torch_rng": torch.get_rng_state(),
             "buffer": buffer_state(self.buffer) if self.cfg.train.checkpoint_buffer else None,
         }
@@ -223,39 +288,37 @@ class Trainer:
         self.counters = dict(state["counters"])
         self.algorithm.set_env_steps(self.counters["env_steps"])
         self.env.base_env.restore(state["env"])
-        self.accounting.load_state_dict(state)
+        accounting = [state] if self.num_replicas == 1 else state["replica_accounting"]
+        for record, acc in zip(self.records, accounting, strict=True):
+            record.accounting.load_state_dict(acc)
         if self.buffer is not None:
             restore_buffer(self.buffer, state["buffer"])
         self._resume_rng = state["torch_rng"]
         episode = self.counters["episodes"]
-        logged_through = max(self.train_table.last_episode(), self.eval_table.last_episode())
-        self.train_table.truncate_after(episode)
-        self.eval_table.truncate_after(episode)
-        self.eval_episode_table.truncate_after(episode)
-        self._logger_skip_through = rewind_logger(self.logger, episode, logged_through)
+        for record in self.records:
+            logged_through = max(record.train_table.last_episode(), record.eval_table.last_episode())
+            record.train_table.truncate_after(episode)
+            record.eval_table.truncate_after(episode)
+            record.eval_episode_table.truncate_after(episode)
+            record.logger_skip_through = rewind_logger(record.logger, episode, logged_through)
 
     # --------------------------------------------------------------------- run
-    def _log(self, prefix: str, row: dict) -> None:
-        if self.logger is None or row["episode"] <= self._logger_skip_through:
-            return  # the logger holds this episode from before a resume (see rewind_logger)
-        for k, v in row.items():
-            if k != "episode" and isinstance(v, (int, float)):
-                self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
-
     def _record_evaluation(self) -> dict:
-        metrics, episodes = self.evaluate()
-        self._log("eval", metrics)  # the logger first: it never lacks a row the tables hold
-        for row in episodes:
-            self.eval_episode_table.append(row)
-        self.eval_table.append(metrics)
-        return metrics
+        """Evaluate; returns the metrics (of replica 0 when there are several: all go to their tables)."""
+        results = self.evaluate()
+        for record, (metrics, episodes) in zip(self.records, results):
+            record.log("eval", metrics)  # the logger first: it never lacks a row the tables hold
+            for row in episodes:
+                record.eval_episode_table.append(row)
+            record.eval_table.append(metrics)
+        return results[0][0]
 
     def train(self) -> dict:
         """Run until ``train.episodes`` episodes; returns the last evaluation's metrics."""
         cfg, t = self.cfg, self.cfg.train
         learn = self._learn_on_policy if self.algorithm.on_policy else self._learn_off_policy
         collector = Collector(
-            self.env, self.actor, frames_per_batch=cfg.env.num_envs * self.steps_per_batch, total_frames=-1,
+            self.env, self.actor, frames_per_batch=self.env.batch_size[0] * self.steps_per_batch, total_frames=-1,
             exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
         )
         if self._resume_rng is not None:
@@ -275,10 +338,14 @@ class Trainer:
                 losses = learn(batch)
                 self.algorithm.set_env_steps(self.counters["env_steps"])  # schedules for the next batch
                 self.counters["wall_time"] = time.perf_counter() - start
-                rows = self.accounting.add(batch, losses, self.counters)
-                for row in rows:
-                    self._log("train", row)
-                    self.train_table.append(row)
+                rows = []
+                for record, part in zip(self.records, self._replica_parts(batch)):
+                    counters = dict(self.counters)  # each replica counts its own (equal) episodes
+                    rows = record.accounting.add(part, losses, counters)
+                    for row in rows:
+                        record.log("train", row)
+                        record.train_table.append(row)
+                self.counters["episodes"] = counters["episodes"]
                 if not rows:
                     continue
                 episodes = self.counters["episodes"]
@@ -307,7 +374,8 @@ class Trainer:
         from .app import FINISHED_MARKER
 
         done = {k: self.counters[k] for k in ("episodes", "env_steps", "updates") if k in self.counters}
-        (self.run_dir / FINISHED_MARKER).write_text(json.dumps(done) + "\n")
+        for run_dir in {self.run_dir, *(r.run_dir for r in self.records)}:
+            (run_dir / FINISHED_MARKER).write_text(json.dumps(done) + "\n")
 
     def _next_multiple(self, every: int) -> int:
         if not every:
@@ -317,23 +385,28 @@ class Trainer:
     # ----------------------------------------------------------------- figures
     def write_figures(self) -> None:
         """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy)."""
-        title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={self.cfg.seed}"
-        plot_reward_curve(self.train_table.read(), self.eval_table.read(), self.run_dir / "reward_curve.png", title)
-        files = sorted((self.run_dir / "trajectories").glob("eval_*.npy"))
-        if files:
-            stages = heatmap_stages(len(files))
-            note = "" if len(stages) == 3 else (
-                f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
-            labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
-            plot_heatmaps(self.scenario, [np.load(files[k]) for _, k in stages], labels,
-                          self.run_dir / "heatmaps.png", note=note)
+        for record in self.records:
+            title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={record.seed}"
+            plot_reward_curve(record.train_table.read(), record.eval_table.read(), record.run_dir / "reward_curve.png",
+                              title)
+            files = sorted((record.run_dir / "trajectories").glob("eval_*.npy"))
+            if files:
+                stages = heatmap_stages(len(files))
+                note = "" if len(stages) == 3 else (
+                    f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
+                labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
+                plot_heatmaps(self.scenario, [np.load(files[k]) for _, k in stages], labels,
+                              record.run_dir / "heatmaps.png", note=note)
         self.write_rollout_gif()
 
     @torch.no_grad()
     def write_rollout_gif(self, path=None, frames: int = 100) -> Path:
-        """``rollout.gif``: the first greedy evaluation episode of the current policy, about ``frames`` frames."""
+        """``rollout.gif`` (per replica): the first greedy evaluation episode of the current policy, about
+        ``frames`` frames; returns the (first replica's) path."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
-        return write_rollout_gif(self.scenario, data, path or self.run_dir / "rollout.gif", frames)
+        paths = [write_rollout_gif(self.scenario, part, path or record.run_dir / "rollout.gif", frames)
+                 for record, part in zip(self.records, self._replica_parts(data))]
+        return paths[0]
 
 
 def _progress(enabled: bool, total: int, initial: int, desc: str):

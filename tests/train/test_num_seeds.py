@@ -1,0 +1,234 @@
+"""``train.num_seeds``: independent replicas side by side in one process (torchrl_damac/train/replicas.py).
+
+What the replicas must be: independent (one replica's parameters and data never reach another's update),
+each on its own random numbers, each starting where the single run of its seed starts, with the files of
+a single run, deterministic, and resumable after a kill.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from torchrl_damac.algorithms import DamacConfig, build_algorithm
+from torchrl_damac.train import Trainer
+from torchrl_damac.train.app import run, to_run_config
+from torchrl_damac.train.replicas import ReplicaSampler, build_replica_buffer
+
+from test_app import TINY, compose_cfg, read_rows
+
+N, OBS, A = 3, 18, 5
+
+
+def _sample(rows: int, seed: int = 0) -> TensorDict:
+    """A replay sample of ``rows`` random transitions (the keys DAMACLoss reads)."""
+    g = torch.Generator().manual_seed(seed)
+    agents = lambda: TensorDict({"observation": torch.randn(rows, N, OBS, generator=g),  # noqa: E731
+                                 "lambda": torch.rand(rows, N, 1, generator=g)}, [rows, N])
+    current, following = agents(), agents()
+    current.set("action", torch.randint(A, (rows, N), generator=g))
+    following.set("reward", torch.randn(rows, N, 1, generator=g))
+    flags = torch.zeros(rows, 1, dtype=torch.bool)
+    return TensorDict({"agents": current, "next": TensorDict({"agents": following, "done": flags,
+                                                              "terminated": flags}, [rows])}, [rows])
+
+
+def _rows(tensor: torch.Tensor, replica: int) -> torch.Tensor:
+    """Replica ``replica``'s parameter rows of a replicated network's ``[R*n, ...]`` parameter."""
+    return tensor[replica * N:(replica + 1) * N]
+
+
+def _params(algorithm) -> dict:
+    return {k: v.detach().clone() for k, v in algorithm.loss.state_dict().items() if v.ndim}
+
+
+def test_one_replica_never_reaches_another_replicas_update():
+    """Perturb replica 1's parameters and data: replicas 0 and 2 update bit for bit as before."""
+    R, B = 3, 64
+    algorithm, perturbed = [build_algorithm(DamacConfig(entropy_coeff=0.01), N, OBS, A, replicas=R)
+                            for _ in range(2) if torch.manual_seed(0)]  # the same initial networks
+    # (not copy.deepcopy: the copied optimisers would keep stepping the original TensorDictParams)
+    with torch.no_grad():
+        for p in perturbed.loss.actor_network_params.values(True, True):
+            _rows(p, 1).add_(torch.randn_like(_rows(p, 1)))
+        for p in perturbed.loss.qvalue_network_params.values(True, True):
+            _rows(p, 1).mul_(3.0)
+    data = _sample(R * B)
+    other = data.clone()
+    other[B:2 * B] = _sample(B, seed=7)  # replica 1's rows of the sample: other transitions
+    outs = []
+    for alg, sample in ((algorithm, data), (perturbed, other)):
+        torch.manual_seed(1)  # the same random numbers for both
+        for _ in range(3):
+            out = alg.update(sample.clone())
+        outs.append(out)
+    after, after_perturbed = _params(algorithm), _params(perturbed)
+    for key, value in after.items():
+        for r in (0, 2):
+            assert torch.equal(_rows(value, r), _rows(after_perturbed[key], r)), (key, r)
+    moved = [k for k in after if not torch.equal(_rows(after[k], 1), _rows(after_perturbed[k], 1))]
+    assert moved, "replica 1 did not see its own perturbation"
+    for key in ("loss_actor", "loss_qvalue", "td_error"):  # per-replica diagnostics, [R]
+        assert outs[0][key].shape == (R,)
+        assert outs[0][key][0] == outs[1][key][0] and outs[0][key][2] == outs[1][key][2]
+        assert outs[0][key][1] != outs[1][key][1]
+
+
+def test_a_replicas_critic_step_is_the_single_runs_step():
+    """Replica 0 of a replicated update on ``[R*B]`` takes the critic step a single run takes on its B rows."""
+    R, B = 2, 32
+    torch.manual_seed(0)
+    single = build_algorithm(DamacConfig(), N, OBS, A)
+    replicated = build_algorithm(DamacConfig(), N, OBS, A, replicas=R)
+    state = replicated.loss.state_dict()
+    for key, value in single.loss.state_dict().items():  # both replicas start from the single run's networks
+        if value.ndim:
+            state[key] = torch.cat([value] * R)
+    replicated.loss.load_state_dict(state)
+    data = _sample(R * B)
+    torch.manual_seed(3)
+    single_loss, _ = single.loss.qvalue_loss(data[:B])
+    torch.manual_seed(3)  # the first B*n uniforms of the replicated draw are the single run's
+    per_sample, _ = replicated.loss.qvalue_loss(data)
+    torch.testing.assert_close(per_sample.reshape(R, B).mean(1)[0], single_loss)
+    # the loss is per replica: replica 1 has other rows and so another loss
+    assert not torch.allclose(per_sample.reshape(R, B).mean(1)[1], single_loss)
+
+
+def test_each_replica_draws_its_own_random_numbers():
+    """Identical replicas on identical observations still sample different actions (own exploration)."""
+    R, B = 2, 256
+    torch.manual_seed(0)
+    algorithm = build_algorithm(DamacConfig(), N, OBS, A, replicas=R)
+    state = algorithm.loss.state_dict()
+    for key, value in state.items():
+        if value.ndim:
+            state[key] = torch.cat([_rows(value, 0)] * R)
+    algorithm.loss.load_state_dict(state)
+    obs = torch.randn(B, N, OBS).repeat(R, 1, 1)  # the same B observations for both replicas
+    td = TensorDict({"agents": TensorDict({"observation": obs}, [R * B, N])}, [R * B])
+    with set_exploration_type(ExplorationType.RANDOM):  # as the collector samples
+        action = algorithm.actor(td)["agents", "action"]
+    logits = td["agents", "logits"]
+    assert torch.equal(logits[:B], logits[B:])  # the same policy...
+    assert not torch.equal(action[:B], action[B:])  # ...with its own draws
+
+
+def test_replica_sampler_draws_each_replica_from_its_own_column():
+    R, B = 3, 50
+    buffer = build_replica_buffer(buffer_size=100, batch_size=B, replicas=R, device="cpu")
+    replica_of_row = torch.arange(R).expand(40, R)  # 40 transitions of each replica, tagged with it
+    buffer.extend(TensorDict({"who": replica_of_row, "t": torch.arange(40).unsqueeze(1).expand(40, R)}, [40, R]))
+    sample = buffer.sample()
+    assert sample.shape == (R * B,)
+    assert torch.equal(sample["who"], torch.arange(R).repeat_interleave(B))  # replica-major, own column
+    torch.manual_seed(0)
+    slots = ReplicaSampler(R).sample(buffer.storage, R * B)[0][0].reshape(R, B)
+    assert not torch.equal(slots[0], slots[1])  # the replicas' draws are not the same indices
+
+
+def _cfg(*extra):
+    return to_run_config(compose_cfg([*TINY, "logger=none", *extra]))
+
+
+def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_path):
+    """Replica r of ``num_seeds=2 seed=5`` evaluates its untrained networks exactly as ``seed=5 + r`` does,
+    on the same evaluation episodes."""
+    replicas = Trainer(_cfg("train.num_seeds=2", "seed=5"), tmp_path / "pair").evaluate()
+    for r, seed in enumerate((5, 6)):
+        single = Trainer(_cfg(f"seed={seed}"), tmp_path / f"single{seed}").evaluate()[0]
+        assert replicas[r] == single
+    assert replicas[0][0]["return"] != replicas[1][0]["return"]
+
+
+def test_num_seeds_one_is_the_single_run(tmp_path):
+    run(_cfg("train.episodes=8"), tmp_path / "default")
+    run(_cfg("train.episodes=8", "train.num_seeds=1"), tmp_path / "one")
+    for table in ("train.csv", "eval.csv", "eval_episodes.csv"):
+        assert read_rows(tmp_path / "one" / table) == read_rows(tmp_path / "default" / table), table
+    assert not list((tmp_path / "one").glob("seed*"))
+
+
+def _files(run_dir: Path) -> dict:
+    """Every file but the checkpoint (it holds wall times) and the PNG figures, wall-time columns dropped."""
+    files = {}
+    for path in sorted(run_dir.rglob("*")):
+        if not path.is_file() or path.suffix in (".png", ".pt") or ".hydra" in path.parts:
+            continue
+        key = path.relative_to(run_dir).as_posix()
+        files[key] = read_rows(path) if path.suffix == ".csv" else path.read_bytes()
+    return files
+
+
+def test_replicas_write_a_single_runs_files_the_same_each_time(tmp_path):
+    for name in ("first", "second"):
+        run(_cfg("train.episodes=8", "train.num_seeds=2", "seed=3"), tmp_path / name)
+    first = _files(tmp_path / "first")
+    assert first == _files(tmp_path / "second")
+    for seed in (3, 4):
+        for name in ("train.csv", "eval.csv", "eval_episodes.csv", "config.yaml", "finished.json", "rollout.gif"):
+            assert f"seed{seed}/{name}" in first, name
+        assert (tmp_path / "first" / f"seed{seed}" / "reward_curve.png").exists()
+        assert (tmp_path / "first" / f"seed{seed}" / "heatmaps.png").exists()
+        assert len(first[f"seed{seed}/train.csv"]) == 8
+        replica_cfg = OmegaConf.load(tmp_path / "first" / f"seed{seed}" / "config.yaml")  # its seed's single run
+        assert (replica_cfg.seed, replica_cfg.train.num_seeds) == (seed, 1)
+    assert first["seed3/train.csv"] != first["seed4/train.csv"]
+
+
+def test_num_seeds_resumes_after_kill_9(tmp_path):
+    """SIGKILL a two-seed run after its first checkpoint; resumed, both seeds end as the unbroken run's."""
+    overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
+    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=none", "train.num_seeds=2"]
+    unbroken = tmp_path / "unbroken"
+    run(to_run_config(compose_cfg(overrides)), unbroken)
+    victim = tmp_path / "victim"
+    proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={victim}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    table = victim / "seed1" / "train.csv"
+    deadline = time.time() + 240
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            if (victim / "checkpoint.pt").exists() and table.exists() and len(read_rows(table)) >= 8:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run finished before it could be killed; give it more episodes"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert len(read_rows(table)) < 24
+    subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"resume={victim}",
+                    f"hydra.run.dir={tmp_path / 'resume_hydra'}"], check=True, stdout=subprocess.DEVNULL)
+    for seed in ("seed0", "seed1"):
+        for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
+            assert read_rows(victim / seed / name) == read_rows(unbroken / seed / name), (seed, name)
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["train.num_seeds=0"], "config train.num_seeds=0 is not allowed: must be >= 1"),
+    (["train.num_seeds=2", "algo=maac"], "config train.num_seeds=2 is not allowed: seeds side by side are supported "
+                                         "for algo.name in ['damac'], not 'maac'"),
+    (["train.num_seeds=2", "algo=mappo"], "not 'mappo': run one process per seed"),
+])
+def test_bad_num_seeds_is_refused_by_name(overrides, message):
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")):
+        _cfg(*overrides)
+
+
+def test_replicated_networks_refuse_what_would_couple_replicas():
+    with pytest.raises(ValueError, match="algo.share_params=true is not allowed with train.num_seeds=2"):
+        build_algorithm(DamacConfig(share_params=True), N, OBS, A, replicas=2)
+    algorithm = build_algorithm(DamacConfig(max_grad_norm=1.0), N, OBS, A, replicas=2)
+    with pytest.raises(ValueError, match="gradient clipping"):
+        algorithm.update(_sample(8))
+    with pytest.raises(ValueError, match="does not split into 2 replicas"):
+        algorithm.loss.qvalue_loss(_sample(7))
