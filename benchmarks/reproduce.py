@@ -1,6 +1,6 @@
 """Reproduce the paper's Tables I-III and Figures 2-4 (Saeed, Cullen, Erfani, Alpcan, IJCNN 2021) by one command.
 
-    python benchmarks/reproduce.py --scale smoke|small|paper --out DIR [--launcher joblib] [--jobs 2]
+    python benchmarks/reproduce.py --scale smoke|small|paper --out DIR [--launcher joblib] [--jobs 2] [--side-by-side]
 
 1. **Runs**, through Hydra multirun of ``damac-train`` with ``resume=auto``: a restart skips every
    finished run and resumes every unfinished one from its checkpoint, so a scale can be carried over
@@ -8,7 +8,9 @@
    seed<k>`` (Tables I and III, Fig. 2-4) and ``DIR/runs/long/...`` (Table II: Crossing Corridor with
    longer episodes). ``--launcher`` picks Hydra's launcher: ``joblib`` (local processes, the default),
    ``submitit_local``, ``submitit_slurm`` / ``submitit_slurm_cpu`` (SLURM) or ``ray_local`` (a local Ray
-   cluster); the last three need ``pip install 'torchrl_damac[launchers]'``.
+   cluster); the last three need ``pip install 'torchrl_damac[launchers]'``. ``--side-by-side`` trains
+   each DAMAC method and beta's seeds in one process (``train.num_seeds``) into the same directories;
+   a sweep keeps the way it started (a directory of one kind is refused to the other).
 2. **Analysis**, from the runs' files only (``--analyse-only`` redoes just this): ``table1.md``,
    ``table2.md``, ``table3.md``, ``fig2.png`` (mean ± std curves), ``fig3.png`` / ``fig4.png`` (heatmaps
    early / middle / late, Crossing Corridor / Bottleneck), ``results.json`` (marl-eval's raw-data
@@ -94,21 +96,33 @@ SCALES = {
         betas=(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0), long_steps=500, long_episodes=10_000,
         overrides=("experiment=paper", "train.eval_every=200", "train.checkpoint_every=500", *_QUIET)),
 }
-_SUBDIR = "hydra.sweep.subdir=${env.name}/${hydra:runtime.choices.method}_beta${algo.beta}/seed${seed}"
+_METHOD_DIR = "${env.name}/${hydra:runtime.choices.method}_beta${algo.beta}"
+_SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}/seed${{seed}}"
+#: with --side-by-side: one process per method and beta, its seeds in <method dir>/seed<k>/ as train.num_seeds writes them
+_GROUP_SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}"
 
 
-def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None) -> list[list[str]]:
+def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_side: bool = False) -> list[list[str]]:
     """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
-    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names."""
+    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names. ``side_by_side``: DAMAC's
+    runs train their seeds in one process each (``train.num_seeds``; the seeds must be consecutive), in the
+    same run directories as one process per seed would write."""
     keep = lambda names: [m for m in names if methods is None or m in methods]  # noqa: E731
     commands = []
 
     def add(group: str, names, scenario, episodes, extra):
-        if names:
-            seeds = "seed=" + ",".join(map(str, scale.seeds_of(scenario)))
-            commands.append([f"hydra.sweep.dir={out / 'runs' / group}", _SUBDIR, "resume=auto",
-                             f"method={','.join(names)}", f"env={scenario}", seeds, f"train.episodes={episodes}",
-                             *scale.overrides, *extra])
+        if not names:
+            return
+        seeds = scale.seeds_of(scenario)
+        if side_by_side and set(names) <= set(DAMAC_METHODS) and len(seeds) > 1:
+            if list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
+                raise SystemExit(f"reproduce: --side-by-side needs consecutive seeds, got {list(seeds)}")
+            layout = [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"]
+        else:
+            layout = [_SUBDIR, "seed=" + ",".join(map(str, seeds))]
+        commands.append([f"hydra.sweep.dir={out / 'runs' / group}", layout[0], "resume=auto",
+                         f"method={','.join(names)}", f"env={scenario}", *layout[1:], f"train.episodes={episodes}",
+                         *scale.overrides, *extra])
 
     for scenario in scenarios:
         steps = scale.max_steps.get(scenario)
@@ -233,6 +247,8 @@ def main(argv=None) -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the scale's seeds")
     parser.add_argument("--episodes", type=int, default=None, help="replace the scale's episodes (every table)")
     parser.add_argument("--betas", type=float, nargs="+", default=None, help="replace the scale's Table III betas")
+    parser.add_argument("--side-by-side", action="store_true",
+                        help="train each DAMAC method and beta's seeds in one process (train.num_seeds)")
     parser.add_argument("--analyse-only", action="store_true", help="only the tables and figures, from DIR/runs")
     parser.add_argument("--dry-run", action="store_true", help="print the multirun commands and stop")
     args = parser.parse_args(argv)
@@ -244,7 +260,7 @@ def main(argv=None) -> None:
     if args.episodes:
         scale = replace(scale, episodes={k: args.episodes for k in scale.episodes}, long_episodes=args.episodes)
     out = args.out.resolve()
-    commands = sweeps(scale, out, tuple(args.scenarios), args.methods)
+    commands = sweeps(scale, out, tuple(args.scenarios), args.methods, args.side_by_side)
     if args.dry_run:
         for c in commands:
             print(shlex.join(["damac-train", "-m", *c]))

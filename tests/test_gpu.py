@@ -68,7 +68,8 @@ def test_damac_loss_on_cuda_matches_the_cpu():
     assert results["cuda"] == pytest.approx(results["cpu"], rel=1e-4, abs=1e-5)
 
 
-def test_a_run_on_cuda_keeps_everything_on_the_gpu(tmp_path):
+@pytest.mark.parametrize("num_seeds", [1, 3])
+def test_a_run_on_cuda_keeps_everything_on_the_gpu(tmp_path, num_seeds):
     from hydra import compose, initialize_config_module
 
     from torchrl_damac.train import Trainer
@@ -80,9 +81,10 @@ def test_a_run_on_cuda_keeps_everything_on_the_gpu(tmp_path):
         cfg = to_run_config(compose(config_name="config", overrides=[
             "device=cuda", "train.episodes=8", "train.eval_every=4", "train.batch_size=64", "train.buffer_size=5000",
             "train.eval_episodes=2", "train.progress=false", "env.num_envs=4", "env.max_steps=20",
-            "train.steps_per_update=20", "logger=none"]))
+            "train.steps_per_update=20", "logger=none", f"train.num_seeds={num_seeds}"]))
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
     assert all(p.device.type == "cuda" for p in trainer.loss.parameters())
     assert trainer.buffer.sample().get(("agents", "observation")).device.type == "cuda"
-    assert (tmp_path / "eval.csv").exists() and (tmp_path / "checkpoint.pt").exists()
+    seed_dirs = [tmp_path] if num_seeds == 1 else [tmp_path / f"seed{k}" for k in range(num_seeds)]
+    assert all((d / "eval.csv").exists() for d in seed_dirs) and (tmp_path / "checkpoint.pt").exists()

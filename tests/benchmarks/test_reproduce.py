@@ -57,3 +57,32 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
     assert "25-step episodes" in table2 and table2.count("| 2 |") == len(reproduce.METHOD_ORDER)
     table3 = (tmp_path / "table3.md").read_text()
     assert table3.count("| | beta = 0 | beta = 1 | beta = 2 |") == 4  # two variants on two scenarios
+
+
+def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tmp_path):
+    base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
+            "--betas", "1", "--methods", "damac", "--episodes", "2"]
+    commands = reproduce.sweeps(reproduce.SCALES["smoke"], tmp_path, ("bottleneck",), ["damac", "maac"], True)
+    assert "train.num_seeds=2" in commands[0] and "seed=0" in commands[0]  # DAMAC: one process, two seeds
+    assert "seed=0,1" in commands[1] and not any("num_seeds" in c for c in commands[1])  # MAAC: one per seed
+    reproduce.main(base + ["--side-by-side"])
+    group = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0"
+    assert (group / "checkpoint.pt").exists() and _episodes(group / "seed0") == _episodes(group / "seed1") == 2
+    assert "| DAMAC | 2 |" in (tmp_path / "table1.md").read_text()
+    ours = lambda: {p: p.read_bytes() for p in group.rglob("*")  # noqa: E731  (Hydra notes each invocation)
+                    if p.is_file() and ".hydra" not in p.parts and p.name != "app.log"}
+    files = ours()
+    reproduce.main(base + ["--side-by-side"])  # the restart: nothing recomputed
+    reproduce.main(base)  # nor by one process per seed: each seed's directory holds its finished run
+    assert ours() == files
+    log = (tmp_path / "reproduce.log").read_text()
+    assert log.count("is finished (2 episodes") == 3
+
+
+def test_a_sweep_of_one_process_per_seed_is_not_taken_over_by_side_by_side(tmp_path):
+    base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
+            "--betas", "1", "--methods", "damac", "--episodes", "2"]
+    reproduce.main(base)
+    with pytest.raises(SystemExit, match="a multirun failed"):
+        reproduce.main(base + ["--side-by-side", "--episodes", "4"])
+    assert "holds a run of its own (one process per seed)" in (tmp_path / "reproduce.log").read_text()

@@ -178,13 +178,15 @@ class CounterfactualCritic(nn.Module):
         joint_obs = split_replicas(observation.reshape(-1, joint).to(dtype), R)  # [R, M/R, n*o]
         # W1_obs[r, i] o_r for every replica and agent: one bmm [R, n*H, n*o] @ [R, n*o, M/R] -> [R*n, H, M/R]
         w_obs = weight[..., :joint].reshape(R, n * hidden, joint)
-        h = torch.bmm(w_obs, joint_obs.transpose(1, 2)).view(R * n, hidden, -1)
+        obs_part = torch.bmm(w_obs, joint_obs.transpose(1, 2)).view(R * n, hidden, -1)
         one_hot = split_replicas(F.one_hot(action.reshape(-1, n).long(), n_actions).to(dtype), R)  # [R, M/R, n, A]
         others = torch.ones(n, n, 1, 1, dtype=dtype, device=observation.device)
         others[torch.arange(n), torch.arange(n)] = 0.0  # others[i, j] = 1 if j != i
         # a_-i per replica, feature-major: [R, n(i), n(j)*A, M/R] -> [R*n, n*A, M/R]
         others_actions = (one_hot.permute(0, 2, 3, 1).unsqueeze(1) * others).reshape(R * n, n * n_actions, -1)
-        h = h.baddbmm_(weight[..., joint:], others_actions).add_(bias.unsqueeze(-1))
+        # + W1_act a_-i out of place: obs_part is a view, and in-place ops on a view would cost a copy of the
+        # whole hidden layer per op in the backward (autograd's CopySlices); h is a fresh tensor
+        h = torch.bmm(weight[..., joint:], others_actions).add_(obs_part).add_(bias.unsqueeze(-1))
         out = agent_major_mlp(layers, h, start=1)  # [R*n, A, M/R]
         out = out.view(R, n, n_actions, -1).permute(0, 3, 1, 2)  # [R, M/R, n, A]
         return out.to(observation.dtype).contiguous().view(*batch, n, n_actions)

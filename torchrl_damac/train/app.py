@@ -201,9 +201,18 @@ def auto_resumed_config(cfg, run_dir: Path):
     has_checkpoint = (run_dir / "checkpoint.pt").exists()
     marker = run_dir / FINISHED_MARKER
     if not has_checkpoint and not marker.exists():
-        for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
-            if (run_dir / name).exists():
-                CsvTable.clear(run_dir / name)
+        from .replicas import replica_seeds
+
+        replica_dirs = [run_dir / f"seed{k}" for k in replica_seeds(cfg.seed, cfg.train.num_seeds)]
+        for directory in replica_dirs if cfg.train.num_seeds > 1 else []:
+            if (directory / ".hydra").exists() or (directory / "checkpoint.pt").exists():
+                raise ValueError(f"resume=auto: {directory} holds a run of its own (one process per seed), where "
+                                 f"train.num_seeds={cfg.train.num_seeds} would write seed {directory.name[4:]}; use "
+                                 "another run directory, or one process per seed there (train.num_seeds=1)")
+        for directory in [run_dir, *replica_dirs] if cfg.train.num_seeds > 1 else [run_dir]:
+            for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
+                if (directory / name).exists():
+                    CsvTable.clear(directory / name)
         return cfg
     saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
     now = OmegaConf.to_container(OmegaConf.structured(cfg))
