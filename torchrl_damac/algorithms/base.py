@@ -203,9 +203,9 @@ class OffPolicyActorCritic(Algorithm):
         self.loss = self._build_loss()
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.optimisers = self.make_optimisers()
-        from torchrl.objectives import SoftUpdate
+        from ..objectives.utils import ForeachSoftUpdate
 
-        self.target_updater = SoftUpdate(self.loss, tau=cfg.tau)
+        self.target_updater = ForeachSoftUpdate(self.loss, tau=cfg.tau)  # TorchRL's SoftUpdate, one fused lerp
 
     def make_optimisers(self) -> dict:
         """Adam for the policies and for the critics (the paper: lr 1e-3 each)."""

@@ -20,7 +20,7 @@ from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import ValueEstimators
 
-from .utils import make_td0_estimator, reward_and_flags, td0_target
+from .utils import make_td0_estimator, params_in_module, reward_and_flags, td0_target
 
 __all__ = ["DAMACLoss", "sample_categorical"]
 
@@ -268,6 +268,7 @@ class DAMACLoss(LossModule):
             )
         super().__init__()
         self._in_keys = None
+        self._leaves_cache = {}  # params_in_module's parameter lists, emptied by _apply (device moves)
         self.lambda_reading = lambda_reading
         if not isinstance(lambda_in_actor, bool):
             raise TypeError(f"lambda_in_actor must be a bool, got {lambda_in_actor!r}")
@@ -287,6 +288,10 @@ class DAMACLoss(LossModule):
             "entropy_coeff",
             entropy_coeff.float() if torch.is_tensor(entropy_coeff) else float(entropy_coeff),
         )
+
+    def _apply(self, *args, **kwargs):
+        self._leaves_cache = {}
+        return super()._apply(*args, **kwargs)
 
     def __setattr__(self, name: str, value) -> None:
         if name in self._schedulable_buffers and "_buffers" in self.__dict__ and name in self._buffers:
@@ -353,11 +358,11 @@ class DAMACLoss(LossModule):
         """
         keys = self.tensor_keys
         next_td = tensordict.get("next").copy()
-        with self.target_actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+        with params_in_module(self.target_actor_network_params, self.actor_network, self._leaves_cache):
             next_dist = self.actor_network.get_dist(next_td)
         next_log_pi, next_pi = _log_probs(next_dist)  # log pi_target(. | o'_i), pi_target: [*B, n, A]
         next_td.set(keys.action, sample_categorical(next_pi))  # u' ~ pi_target(o'), [*B, n]
-        with self.target_qvalue_network_params.to_module(self.qvalue_network, preserve_module_state=False):
+        with params_in_module(self.target_qvalue_network_params, self.qvalue_network, self._leaves_cache):
             # Q_target_i(o', (., u'_-i)), [*B, n, A]
             next_q = self.qvalue_network(next_td).get(keys.action_value)
         next_value = (next_pi * next_q).sum(-1, keepdim=True)  # sum_u' pi_target(u'|o'_i) Q, [*B, n, 1]
@@ -383,7 +388,7 @@ class DAMACLoss(LossModule):
         target = td0_target(self, reward + lambda_term, done, terminated, next_value)  # y_i, [*B, n, 1]
 
         critic_td = tensordict.select(*self.qvalue_network.in_keys, strict=False)
-        with self.qvalue_network_params.to_module(self.qvalue_network, preserve_module_state=False):
+        with params_in_module(self.qvalue_network_params, self.qvalue_network, self._leaves_cache):
             critic_out = self.qvalue_network(critic_td)
         q_all = critic_out.get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
         action = tensordict.get(keys.action)  # buffer actions u, [*B, n]
@@ -413,7 +418,7 @@ class DAMACLoss(LossModule):
         """
         keys = self.tensor_keys
         actor_td = tensordict.select(*self.actor_network.in_keys, strict=False)
-        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+        with params_in_module(self.actor_network_params, self.actor_network, self._leaves_cache):
             dist = self.actor_network.get_dist(actor_td)  # pi_theta_i(. | o_i), logits [*B, n, A]
         log_pi, pi = _log_probs(dist)  # log pi_i(. | o_i), pi_i(. | o_i): [*B, n, A]
         action = sample_categorical(pi.detach())  # u ~ pi_theta(o), all agents, not the buffer's: [*B, n]
@@ -422,7 +427,7 @@ class DAMACLoss(LossModule):
         with torch.no_grad():  # the critic is held fixed: loss_actor reaches only the actor's parameters
             critic_td = tensordict.select(*self.qvalue_network.in_keys, strict=False)
             critic_td.set(keys.action, action)
-            with self.qvalue_network_params.to_module(self.qvalue_network, preserve_module_state=False):
+            with params_in_module(self.qvalue_network_params, self.qvalue_network, self._leaves_cache):
                 q = self.qvalue_network(critic_td).get(keys.action_value)  # Q_i(o, (., u_-i)), [*B, n, A]
             baseline = (pi * q).sum(-1)  # b_i = sum_u' pi_i(u'|o_i) Q_i(o, (u', u_-i)), [*B, n]
             advantage = q.gather(-1, action.unsqueeze(-1)).squeeze(-1) - baseline  # A_i, [*B, n]

@@ -1,12 +1,75 @@
-"""Helpers shared by the multi-agent losses: shapes, reward and done flags, the TD(0) target."""
+"""Helpers shared by the multi-agent losses: shapes, reward and done flags, the TD(0) target, running a
+network with a parameter set, and a soft target update with one fused kernel."""
 from __future__ import annotations
+
+import contextlib
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import unravel_key
+from torchrl.objectives import SoftUpdate
 from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
 
-__all__ = ["expand_to_agents", "make_td0_estimator", "reward_and_flags", "td0_target"]
+__all__ = ["ForeachSoftUpdate", "expand_to_agents", "make_td0_estimator", "params_in_module", "reward_and_flags",
+           "td0_target"]
+
+
+def params_in_module(params: TensorDictBase, module: torch.nn.Module, leaves_cache: dict | None = None):
+    """A context in which ``module`` computes with ``params``: ``params.to_module(module)``, or nothing at all
+    when ``params`` already are the module's own tensors.
+
+    TorchRL's ``convert_to_functional`` keeps a loss's current parameters as the network's own (the same
+    ``nn.Parameter`` objects), so swapping them in and out again changes nothing but costs a TensorDict
+    walk, a clone and a module attribute write per leaf (about a millisecond per call on a CPU). Target
+    parameters, and parameters that are not the module's, are swapped as usual. ``leaves_cache`` (a dict
+    the caller owns and empties when it moves or replaces its parameters) keeps each ``params``' leaves.
+    """
+    if leaves_cache is None:
+        leaves = list(params.values(True, True))
+    else:
+        leaves = leaves_cache.get(id(params))
+        if leaves is None:
+            leaves = leaves_cache[id(params)] = list(params.values(True, True))
+    own = list(module.parameters())
+    if len(leaves) == len(own) and all(a is b for a, b in zip(leaves, own)):  # same objects, same order
+        return contextlib.nullcontext()
+    return params.to_module(module, preserve_module_state=False)
+
+
+class ForeachSoftUpdate(SoftUpdate):
+    """TorchRL's :class:`~torchrl.objectives.SoftUpdate` (same arguments, same arithmetic: ``target.lerp_(source,
+    tau)``) with every target of the loss moved by one ``torch._foreach_lerp_`` over cached tensor lists.
+
+    The stock ``step`` rebuilds ``.data`` views of each parameter TensorDict on every call (a few
+    milliseconds per update at the paper's sizes on a CPU). The lists are read once, at the first
+    ``step``, from the loss's parameter TensorDicts, whose leaves keep their identity through
+    ``load_state_dict`` and device moves of the loss (in place); :meth:`refresh` re-reads them.
+    """
+
+    _lists = None
+
+    def refresh(self) -> None:
+        """Read the (target, source) tensor lists again (after replacing a loss's parameter TensorDicts)."""
+        self._lists = None
+
+    def step(self) -> None:
+        if not self.initialized:
+            raise Exception(f"{type(self).__name__} must be initialized (`{type(self).__name__}.init_()`) "
+                            "before calling step()")
+        if self._lists is None:
+            targets, sources = [], []
+            for name in self._target_names:
+                getattr(self.loss_module, name)
+            for key, source in self._sources.items():
+                target = self._targets.get(f"target_{key}")
+                for leaf_key, leaf in source.items(True, True):
+                    targets.append(target.get(leaf_key).data)
+                    sources.append(leaf.data)
+            if any(t.requires_grad for t in targets):
+                raise RuntimeError("the target parameter is part of a graph.")
+            self._lists = (targets, sources)
+        with torch.no_grad():
+            torch._foreach_lerp_(*self._lists, 1 - self.eps)
 
 
 def expand_to_agents(flag: torch.Tensor, shape: torch.Size, name: str = "flag") -> torch.Tensor:
