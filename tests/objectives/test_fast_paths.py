@@ -29,11 +29,16 @@ def test_foreach_soft_update_moves_the_targets_as_torchrls_soft_update():
     for _ in range(5):
         fast.step()
         reference.step()
+    for loss in (ours, stock):  # a dtype move after the first step reassigns every parameter's .data
+        loss.double()
+    for _ in range(3):
+        fast.step()
+        reference.step()
     state, expected = ours.state_dict(), stock.state_dict()
     targets = [k for k in state if k.startswith("target_")]
     assert targets
     for key in state:
-        assert torch.equal(state[key], expected[key]), key
+        assert state[key].dtype == expected[key].dtype and torch.equal(state[key], expected[key]), key
     # the sources stayed; the targets moved
     assert not torch.equal(state[targets[0]], _loss(0).state_dict()[targets[0]])
 

@@ -43,7 +43,7 @@ class ForeachSoftUpdate(SoftUpdate):
     The stock ``step`` rebuilds ``.data`` views of each parameter TensorDict on every call (a few
     milliseconds per update at the paper's sizes on a CPU). The lists are read once, at the first
     ``step``, from the loss's parameter TensorDicts, whose leaves keep their identity through
-    ``load_state_dict`` and device moves of the loss (in place); :meth:`refresh` re-reads them.
+    ``load_state_dict`` and device or dtype moves of the loss; :meth:`refresh` re-reads them.
     """
 
     _lists = None
@@ -62,9 +62,9 @@ class ForeachSoftUpdate(SoftUpdate):
                 getattr(self.loss_module, name)
             for key, source in self._sources.items():
                 target = self._targets.get(f"target_{key}")
-                for leaf_key, leaf in source.items(True, True):
-                    targets.append(target.get(leaf_key).data)
-                    sources.append(leaf.data)
+                for leaf_key, leaf in source.items(True, True):  # the tensors themselves, not .data aliases:
+                    targets.append(target.get(leaf_key))  # a device or dtype move reassigns their .data
+                    sources.append(leaf)
             if any(t.requires_grad for t in targets):
                 raise RuntimeError("the target parameter is part of a graph.")
             self._lists = (targets, sources)
