@@ -101,3 +101,21 @@ def test_a_finished_run_kept_without_its_checkpoint_is_skipped_not_retrained(tmp
     other = _app(run_dir, "train.episodes=2", "algo.beta=0")
     assert other.returncode == 2 and "holds a run with algo.beta=1.0" in other.stderr
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts} == files
+
+
+def test_a_run_saved_before_a_setting_existed_still_continues(tmp_path):
+    """A sweep spanning releases: ``config.yaml`` written before ``train.num_seeds`` existed matches a command
+    that leaves it at its default, and a command that sets it otherwise is still refused."""
+    import yaml
+
+    run_dir = tmp_path / "run"
+    assert _app(run_dir, "train.episodes=2").returncode == 0
+    saved = yaml.safe_load((run_dir / "config.yaml").read_text())
+    del saved["train"]["num_seeds"]
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved))
+    more = _app(run_dir, "train.episodes=4")
+    assert more.returncode == 0, more.stderr
+    assert len((run_dir / "train.csv").read_text().splitlines()) == 1 + 4
+    other = _app(run_dir, "train.episodes=4", "train.num_seeds=2")
+    assert other.returncode == 2 and "holds a run with train.num_seeds=1, this command has train.num_seeds=2" \
+        in other.stderr

@@ -214,7 +214,7 @@ def auto_resumed_config(cfg, run_dir: Path):
                 if (directory / name).exists():
                     CsvTable.clear(directory / name)
         return cfg
-    saved = OmegaConf.to_container(OmegaConf.load(run_dir / "config.yaml"))
+    saved = OmegaConf.to_container(_with_schema_defaults(OmegaConf.load(run_dir / "config.yaml")))
     now = OmegaConf.to_container(OmegaConf.structured(cfg))
     differences = [key for key in _flat_keys(now) | _flat_keys(saved) if key not in _CONTINUABLE
                    and _lookup(now, key) != _lookup(saved, key)]
@@ -230,6 +230,22 @@ def auto_resumed_config(cfg, run_dir: Path):
                              f"checkpoint.pt, so it cannot be trained on to train.episodes={cfg.train.episodes}; "
                              "use another run directory")
     return dataclasses.replace(cfg, resume=str(run_dir))
+
+
+def _with_schema_defaults(saved_config):
+    """A run's saved config with the keys today's schema added since filled in by their defaults, so a
+    run written before a setting existed (e.g. ``train.num_seeds``) compares equal to a command that leaves
+    the setting at its default. A saved key the schema no longer has is left as it is (it then differs)."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from .config import run_schema
+
+    try:
+        return OmegaConf.merge(run_schema(OmegaConf.select(saved_config, "algo.name", default="damac")),
+                               saved_config)
+    except OmegaConfBaseException:
+        return saved_config
 
 
 def _flat_keys(tree: dict, prefix: str = "") -> set:
