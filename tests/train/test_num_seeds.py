@@ -19,7 +19,8 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_damac.algorithms import DamacConfig, build_algorithm
+from torchrl_damac.algorithms import DamacConfig, MaddpgConfig, build_algorithm
+from torchrl_damac.algorithms.base import clip_grad_norm_per_replica_
 from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import run, to_run_config
 from torchrl_damac.train.replicas import ReplicaSampler, build_replica_buffer
@@ -51,10 +52,17 @@ def _params(algorithm) -> dict:
     return {k: v.detach().clone() for k, v in algorithm.loss.state_dict().items() if v.ndim}
 
 
-def test_one_replica_never_reaches_another_replicas_update():
+#: the off-policy methods with replicas: DAMAC, DAMAC with gradient clipping active, MADDPG (it clips at 0.5)
+REPLICATED = {"damac": lambda: DamacConfig(entropy_coeff=0.01),
+              "damac_clipped": lambda: DamacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.2),
+              "maddpg": lambda: MaddpgConfig(max_grad_norm=0.05)}
+
+
+@pytest.mark.parametrize("method", list(REPLICATED))
+def test_one_replica_never_reaches_another_replicas_update(method):
     """Perturb replica 1's parameters and data: replicas 0 and 2 update bit for bit as before."""
     R, B = 3, 64
-    algorithm, perturbed = [build_algorithm(DamacConfig(entropy_coeff=0.01), N, OBS, A, replicas=R)
+    algorithm, perturbed = [build_algorithm(REPLICATED[method](), N, OBS, A, replicas=R)
                             for _ in range(2) if torch.manual_seed(0)]  # the same initial networks
     # (not copy.deepcopy: the copied optimisers would keep stepping the original TensorDictParams)
     with torch.no_grad():
@@ -83,12 +91,13 @@ def test_one_replica_never_reaches_another_replicas_update():
         assert outs[0][key][1] != outs[1][key][1]
 
 
-def test_a_replicas_critic_step_is_the_single_runs_step():
+@pytest.mark.parametrize("config", [DamacConfig, MaddpgConfig])
+def test_a_replicas_critic_step_is_the_single_runs_step(config):
     """Replica 0 of a replicated update on ``[R*B]`` takes the critic step a single run takes on its B rows."""
     R, B = 2, 32
     torch.manual_seed(0)
-    single = build_algorithm(DamacConfig(), N, OBS, A)
-    replicated = build_algorithm(DamacConfig(), N, OBS, A, replicas=R)
+    single = build_algorithm(config(), N, OBS, A)
+    replicated = build_algorithm(config(), N, OBS, A, replicas=R)
     state = replicated.loss.state_dict()
     for key, value in single.loss.state_dict().items():  # both replicas start from the single run's networks
         if value.ndim:
@@ -102,6 +111,31 @@ def test_a_replicas_critic_step_is_the_single_runs_step():
     torch.testing.assert_close(per_sample.reshape(R, B).mean(1)[0], single_loss)
     # the loss is per replica: replica 1 has other rows and so another loss
     assert not torch.allclose(per_sample.reshape(R, B).mean(1)[1], single_loss)
+
+
+def test_per_replica_clipping_is_each_replicas_own_clip_grad_norm():
+    """Each replica's rows of every gradient are clipped as ``torch.nn.utils.clip_grad_norm_`` clips that
+    replica's parameters alone (replica 1 far above the bound, replica 0 below it, replica 2 near it)."""
+    R, n = 3, 2
+    torch.manual_seed(0)
+    params = [torch.nn.Parameter(torch.zeros(R * n, *shape)) for shape in ((4, 3), (4,), (1, 4))]
+    for p in params:
+        p.grad = torch.randn_like(p)
+        p.grad[n:2 * n] *= 50.0
+        p.grad[:n] *= 0.01
+    expected_grads, expected_norms = [], []
+    for r in range(R):
+        own = [torch.nn.Parameter(p[r * n:(r + 1) * n].detach().clone()) for p in params]
+        for o, p in zip(own, params):
+            o.grad = p.grad[r * n:(r + 1) * n].clone()
+        expected_norms.append(torch.nn.utils.clip_grad_norm_(own, max_norm=1.0))
+        expected_grads.append([o.grad for o in own])
+    norms = clip_grad_norm_per_replica_(params, max_norm=1.0, replicas=R)
+    torch.testing.assert_close(norms, torch.stack(expected_norms))
+    assert norms[0] < 1.0 < norms[1]
+    for r in range(R):
+        for p, expected in zip(params, expected_grads[r]):
+            torch.testing.assert_close(p.grad[r * n:(r + 1) * n], expected)
 
 
 def test_each_replica_draws_its_own_random_numbers():
@@ -140,12 +174,13 @@ def _cfg(*extra):
     return to_run_config(compose_cfg([*TINY, "logger=none", *extra]))
 
 
-def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_path):
+@pytest.mark.parametrize("algo", ["damac", "maddpg"])
+def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_path, algo):
     """Replica r of ``num_seeds=2 seed=5`` evaluates its untrained networks exactly as ``seed=5 + r`` does,
     on the same evaluation episodes."""
-    replicas = Trainer(_cfg("train.num_seeds=2", "seed=5"), tmp_path / "pair").evaluate()
+    replicas = Trainer(_cfg("train.num_seeds=2", "seed=5", f"algo={algo}"), tmp_path / "pair").evaluate()
     for r, seed in enumerate((5, 6)):
-        single = Trainer(_cfg(f"seed={seed}"), tmp_path / f"single{seed}").evaluate()[0]
+        single = Trainer(_cfg(f"seed={seed}", f"algo={algo}"), tmp_path / f"single{seed}").evaluate()[0]
         assert replicas[r] == single
     assert replicas[0][0]["return"] != replicas[1][0]["return"]
 
@@ -216,7 +251,7 @@ def test_num_seeds_resumes_after_kill_9(tmp_path):
 @pytest.mark.parametrize("overrides, message", [
     (["train.num_seeds=0"], "config train.num_seeds=0 is not allowed: must be >= 1"),
     (["train.num_seeds=2", "algo=maac"], "config train.num_seeds=2 is not allowed: seeds side by side are supported "
-                                         "for algo.name in ['damac'], not 'maac'"),
+                                         "for algo.name in ['damac', 'maddpg'], not 'maac'"),
     (["train.num_seeds=2", "algo=mappo"], "not 'mappo': run one process per seed"),
 ])
 def test_bad_num_seeds_is_refused_by_name(overrides, message):
@@ -225,10 +260,9 @@ def test_bad_num_seeds_is_refused_by_name(overrides, message):
 
 
 def test_replicated_networks_refuse_what_would_couple_replicas():
-    with pytest.raises(ValueError, match="algo.share_params=true is not allowed with train.num_seeds=2"):
-        build_algorithm(DamacConfig(share_params=True), N, OBS, A, replicas=2)
-    algorithm = build_algorithm(DamacConfig(max_grad_norm=1.0), N, OBS, A, replicas=2)
-    with pytest.raises(ValueError, match="gradient clipping"):
-        algorithm.update(_sample(8))
+    for config in (DamacConfig, MaddpgConfig):
+        with pytest.raises(ValueError, match="algo.share_params=true is not allowed with train.num_seeds=2"):
+            build_algorithm(config(share_params=True), N, OBS, A, replicas=2)
+    algorithm = build_algorithm(DamacConfig(), N, OBS, A, replicas=2)
     with pytest.raises(ValueError, match="does not split into 2 replicas"):
         algorithm.loss.qvalue_loss(_sample(7))

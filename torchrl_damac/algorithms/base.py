@@ -25,7 +25,7 @@ from torchrl.objectives import LossModule
 
 from ..domain import LambdaRewardShaping
 
-__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic"]
+__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_"]
 
 
 @dataclass
@@ -63,6 +63,33 @@ class AlgoConfig:
         for key in ("max_grad_norm", "critic_max_grad_norm"):
             if getattr(self, key) is not None and not getattr(self, key) > 0:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0 or null")
+
+
+def clip_grad_norm_per_replica_(params, max_norm: float, replicas: int) -> torch.Tensor:
+    """``torch.nn.utils.clip_grad_norm_`` done separately for each of ``replicas`` independent copies.
+
+    Every parameter of a replicated network holds the replicas replica-major along its first dimension
+    (``[R*n, ...]``: replica r's rows ``[r*n, (r+1)*n)``), so ``grad.reshape(R, -1)`` row r is replica r's
+    share. Replica r's gradient is scaled by ``min(1, max_norm / (||g_r|| + 1e-6))`` with ``||g_r||`` the
+    2-norm over all of *its* parameters' gradients, the clipping a single run of replica r does; one
+    norm over all replicas would couple them.
+
+    Returns:
+        ``[R]``: each replica's gradient norm before clipping.
+    """
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return torch.zeros(replicas)
+    for g in grads:
+        if g.shape[0] % replicas:
+            raise ValueError(f"a gradient of shape {list(g.shape)} has no replica-major first dimension for "
+                             f"{replicas} replicas")
+    squares = torch.stack([g.reshape(replicas, -1).pow(2).sum(1) for g in grads]).sum(0)  # [R]
+    norms = squares.sqrt()
+    scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(scale.repeat_interleave(g.shape[0] // replicas).view(-1, *([1] * (g.ndim - 1))))  # row -> its replica's
+    return norms
 
 
 class Algorithm:
@@ -172,13 +199,16 @@ class Algorithm:
                                 fused=self.device.type in ("cpu", "cuda"))
 
     def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float]) -> Optional[torch.Tensor]:
-        """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set, step; returns the
-        gradient norm before clipping as a 0-d tensor on the device (``None`` when not clipped)."""
+        """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set (each replica's on
+        its own, :func:`clip_grad_norm_per_replica_`), step; returns the gradient norm before clipping as a
+        tensor on the device (0-d, or ``[R]`` for replicas; ``None`` when not clipped)."""
         opt = self.optimisers[optimiser]
         opt.zero_grad(set_to_none=True)
         loss.backward()
         norm = None
-        if max_norm is not None:
+        if max_norm is not None and self.replicas > 1:
+            norm = clip_grad_norm_per_replica_(list(params), max_norm, self.replicas)
+        elif max_norm is not None:
             norm = torch.nn.utils.clip_grad_norm_(list(params), max_norm)
         opt.step()
         return norm
@@ -242,17 +272,16 @@ class OffPolicyActorCritic(Algorithm):
         """:meth:`update` of R replicas on their replica-major sample ``[R*B]``: per-sample losses (the loss
         built with ``reduction="none"``) are averaged within each replica and summed over replicas, so each
         replica's parameters get the gradient of its own mean loss and nothing from the others."""
-        if self.cfg.max_grad_norm is not None or self.critic_max_grad_norm is not None:
-            raise ValueError("gradient clipping (algo.max_grad_norm) is not supported with train.num_seeds > 1: "
-                             "one norm over all replicas' parameters would couple them")
         R = self.replicas
         per_replica = lambda x: x.reshape(R, -1).mean(1)  # noqa: E731  [R*B, ...] -> [R]
         loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)  # [R*B]
         loss_qvalue = per_replica(loss_qvalue)
-        self._step("critic", loss_qvalue.sum(), self.loss.qvalue_network_params.values(True, True), None)
+        self._step("critic", loss_qvalue.sum(), self.loss.qvalue_network_params.values(True, True),
+                   self.critic_max_grad_norm)
         loss_actor, actor_meta = self.loss.actor_loss(sample)
         loss_actor = per_replica(loss_actor)
-        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True), None)
+        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
+                   self.cfg.max_grad_norm)
         self.target_updater.step()
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach(),
                "td_error": per_replica(critic_meta["td_error"].abs())}

@@ -38,13 +38,21 @@ class Maddpg(OffPolicyActorCritic):
 
     config_class = MaddpgConfig
     title = "MADDPG"
+    supports_replicas = True
+
+    def __init__(self, cfg: MaddpgConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
+        if replicas > 1 and cfg.share_params:
+            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
+                             "replicas need per-agent networks; use train.num_seeds=1")
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
 
     def _build_loss(self) -> MADDPGLoss:
         c = self.cfg
+        replicas = {"replicas": self.replicas} if self.replicas > 1 else {}
         self.actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, share_params=c.share_params,
-                                num_cells=c.hidden, depth=c.depth, device=self.device)
+                                num_cells=c.hidden, depth=c.depth, device=self.device, **replicas)
         critic = make_maddpg_critic(self.n_agents, self.obs_dim, self.n_actions, num_cells=c.hidden,
-                                    depth=c.depth, device=self.device)
+                                    depth=c.depth, device=self.device, **replicas)
         # the loss takes the logits module; the collector runs the whole actor on the same parameters
         return MADDPGLoss(self.actor.module[0], critic, logits_reg_coeff=c.logits_reg_coeff,
-                          temperature=c.temperature)
+                          temperature=c.temperature, **({"reduction": "none"} if self.replicas > 1 else {}))

@@ -25,7 +25,7 @@ class MADDPGCritic(nn.Module):
     """
 
     def __init__(self, n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128, depth: int = 2,
-                 device: torch.device | str = "cpu"):
+                 device: torch.device | str = "cpu", replicas: int = 1):
         super().__init__()
         self.n_agents = _check_positive_int("n_agents", n_agents)
         self.obs_dim = _check_positive_int("obs_dim", obs_dim)
@@ -34,7 +34,7 @@ class MADDPGCritic(nn.Module):
             n_agent_inputs=n_agents * (obs_dim + n_actions), n_agent_outputs=1, n_agents=n_agents,
             centralized=False, share_params=False, depth=_check_positive_int("depth", depth),
             num_cells=_check_positive_int("num_cells", num_cells), activation_class=nn.LeakyReLU,
-            device=torch.device(device),
+            device=torch.device(device), replicas=replicas,
         )
 
     def forward(self, observation: torch.Tensor, joint_action: torch.Tensor) -> torch.Tensor:
@@ -49,9 +49,12 @@ class MADDPGCritic(nn.Module):
 
 
 def make_maddpg_critic(n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128, depth: int = 2,
-                       device: torch.device | str = "cpu", group: str = "agents") -> TensorDictModule:
+                       device: torch.device | str = "cpu", group: str = "agents", replicas: int = 1) -> TensorDictModule:
     """:class:`MADDPGCritic` reading ``(group, "observation")`` and ``(group, "joint_action")``, writing
-    ``(group, "state_action_value")`` ``[*B, n, 1]`` (the ``qvalue_network`` of :class:`~torchrl_damac.objectives.MADDPGLoss`)."""
-    critic = MADDPGCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, depth=depth, device=device)
+    ``(group, "state_action_value")`` ``[*B, n, 1]`` (the ``qvalue_network`` of :class:`~torchrl_damac.objectives.MADDPGLoss`).
+    ``replicas=R``: R independent copies side by side, on a replica-major batch (see
+    :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`)."""
+    critic = MADDPGCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, depth=depth, device=device,
+                          replicas=replicas)
     return TensorDictModule(critic, in_keys=[(group, "observation"), (group, "joint_action")],
                             out_keys=[(group, "state_action_value")])

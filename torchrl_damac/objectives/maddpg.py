@@ -61,6 +61,7 @@ class MADDPGLoss(LossModule):
     Keyword Args:
         logits_reg_coeff: weight of ``mean(logits^2)`` in the actor loss (1e-3 in the reference).
         temperature: the Gumbel-softmax temperature (1 in the reference).
+        reduction: ``"mean"`` (default), ``"sum"`` or ``"none"`` (per-sample losses ``[*B]``) over the batch.
 
     Outputs (``forward``): ``loss_actor``, ``loss_qvalue`` and the detached diagnostics ``td_error``
     (mean ``|Q - y|``), ``q_mean``, ``target_mean``.
@@ -101,12 +102,14 @@ class MADDPGLoss(LossModule):
     target_qvalue_network_params: TensorDictParams
 
     def __init__(self, actor_network: TensorDictModule, qvalue_network: TensorDictModule, *,
-                 logits_reg_coeff: float = 1e-3, temperature: float = 1.0):
+                 logits_reg_coeff: float = 1e-3, temperature: float = 1.0, reduction: str = "mean"):
         _check_coeff("logits_reg_coeff", logits_reg_coeff)
         if not temperature > 0:
             raise ValueError(f"temperature must be > 0, got {temperature!r}")
+        if reduction not in ("mean", "sum", "none"):
+            raise ValueError(f"reduction must be 'mean', 'sum' or 'none', got {reduction!r}")
         super().__init__()
-        self.reduction = "mean"
+        self.reduction = reduction
         self.logits_reg_coeff = float(logits_reg_coeff)
         self.temperature = float(temperature)
         self.convert_to_functional(actor_network, "actor_network", create_target_params=True)
