@@ -9,8 +9,9 @@
    longer episodes). ``--launcher`` picks Hydra's launcher: ``joblib`` (local processes, the default),
    ``submitit_local``, ``submitit_slurm`` / ``submitit_slurm_cpu`` (SLURM) or ``ray_local`` (a local Ray
    cluster); the last three need ``pip install 'torchrl_damac[launchers]'``. ``--side-by-side`` trains
-   each DAMAC method and beta's seeds in one process (``train.num_seeds``) into the same directories;
-   a sweep keeps the way it started (a directory of one kind is refused to the other).
+   each method and beta's seeds in one process (``train.num_seeds``) into the same directories, for
+   every method whose algorithm has replicas (all but MAPPO, which keeps one process per seed); a sweep
+   keeps the way it started (a directory of one kind is refused to the other).
 2. **Analysis**, from the runs' files only (``--analyse-only`` redoes just this): ``table1.md``,
    ``table2.md``, ``table3.md``, ``fig2.png`` (mean ± std curves), ``fig3.png`` / ``fig4.png`` (heatmaps
    early / middle / late, Crossing Corridor / Bottleneck), ``results.json`` (marl-eval's raw-data
@@ -104,25 +105,34 @@ _GROUP_SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}"
 
 def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_side: bool = False) -> list[list[str]]:
     """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
-    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names. ``side_by_side``: DAMAC's
-    runs train their seeds in one process each (``train.num_seeds``; the seeds must be consecutive), in the
-    same run directories as one process per seed would write."""
+    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names. ``side_by_side``: the
+    runs of every method whose algorithm has replicas train their seeds in one process each
+    (``train.num_seeds``; the seeds must be consecutive), in the same run directories as one process per
+    seed would write; the others stay one process per seed."""
+    from torchrl_damac.algorithms import ALGORITHMS
+    from torchrl_damac.train.app import method_algorithm
+
     keep = lambda names: [m for m in names if methods is None or m in methods]  # noqa: E731
     commands = []
 
-    def add(group: str, names, scenario, episodes, extra):
-        if not names:
-            return
-        seeds = scale.seeds_of(scenario)
-        if side_by_side and set(names) <= set(DAMAC_METHODS) and len(seeds) > 1:
-            if list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
-                raise SystemExit(f"reproduce: --side-by-side needs consecutive seeds, got {list(seeds)}")
-            layout = [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"]
-        else:
-            layout = [_SUBDIR, "seed=" + ",".join(map(str, seeds))]
+    def command(group, names, scenario, episodes, extra, layout):
         commands.append([f"hydra.sweep.dir={out / 'runs' / group}", layout[0], "resume=auto",
                          f"method={','.join(names)}", f"env={scenario}", *layout[1:], f"train.episodes={episodes}",
                          *scale.overrides, *extra])
+
+    def add(group: str, names, scenario, episodes, extra):
+        seeds = scale.seeds_of(scenario)
+        together = []
+        if side_by_side and len(seeds) > 1:
+            together = [m for m in names if ALGORITHMS[method_algorithm(m)].supports_replicas]
+            if together and list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
+                raise SystemExit(f"reproduce: --side-by-side needs consecutive seeds, got {list(seeds)}")
+        if together:
+            command(group, together, scenario, episodes, extra,
+                    [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"])
+        apart = [m for m in names if m not in together]
+        if apart:
+            command(group, apart, scenario, episodes, extra, [_SUBDIR, "seed=" + ",".join(map(str, seeds))])
 
     for scenario in scenarios:
         steps = scale.max_steps.get(scenario)
@@ -248,7 +258,8 @@ def main(argv=None) -> None:
     parser.add_argument("--episodes", type=int, default=None, help="replace the scale's episodes (every table)")
     parser.add_argument("--betas", type=float, nargs="+", default=None, help="replace the scale's Table III betas")
     parser.add_argument("--side-by-side", action="store_true",
-                        help="train each DAMAC method and beta's seeds in one process (train.num_seeds)")
+                        help="train each method and beta's seeds in one process (train.num_seeds), "
+                             "for every method but MAPPO")
     parser.add_argument("--analyse-only", action="store_true", help="only the tables and figures, from DIR/runs")
     parser.add_argument("--dry-run", action="store_true", help="print the multirun commands and stop")
     args = parser.parse_args(argv)

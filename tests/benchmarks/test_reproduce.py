@@ -62,9 +62,12 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
 def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tmp_path):
     base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
             "--betas", "1", "--methods", "damac", "--episodes", "2"]
-    commands = reproduce.sweeps(reproduce.SCALES["smoke"], tmp_path, ("bottleneck",), ["damac", "maac"], True)
+    commands = reproduce.sweeps(reproduce.SCALES["smoke"], tmp_path, ("bottleneck",), ["damac", "maac", "mappo"],
+                                True)
     assert "train.num_seeds=2" in commands[0] and "seed=0" in commands[0]  # DAMAC: one process, two seeds
-    assert "seed=0,1" in commands[1] and not any("num_seeds" in c for c in commands[1])  # MAAC: one per seed
+    assert "method=maac" in commands[1] and "train.num_seeds=2" in commands[1]  # MAAC too
+    assert "method=mappo" in commands[2] and "seed=0,1" in commands[2]  # MAPPO: one process per seed
+    assert not any("num_seeds" in c for c in commands[2])
     reproduce.main(base + ["--side-by-side"])
     group = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0"
     assert (group / "checkpoint.pt").exists() and _episodes(group / "seed0") == _episodes(group / "seed1") == 2

@@ -19,7 +19,7 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_damac.algorithms import DamacConfig, MaddpgConfig, build_algorithm
+from torchrl_damac.algorithms import ComaConfig, DamacConfig, MaacConfig, MaddpgConfig, build_algorithm
 from torchrl_damac.algorithms.base import clip_grad_norm_per_replica_
 from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import run, to_run_config
@@ -43,9 +43,11 @@ def _sample(rows: int, seed: int = 0) -> TensorDict:
                                                               "terminated": flags}, [rows])}, [rows])
 
 
-def _rows(tensor: torch.Tensor, replica: int) -> torch.Tensor:
-    """Replica ``replica``'s parameter rows of a replicated network's ``[R*n, ...]`` parameter."""
-    return tensor[replica * N:(replica + 1) * N]
+def _rows(tensor: torch.Tensor, replica: int, replicas: int) -> torch.Tensor:
+    """Replica ``replica``'s rows of a replicated parameter (its first dimension is R replica-major blocks:
+    ``[R*n, ...]`` for per-agent layers, ``[R*out, in]`` for MAAC's shared attention layers)."""
+    rows = tensor.shape[0] // replicas
+    return tensor[replica * rows:(replica + 1) * rows]
 
 
 def _params(algorithm) -> dict:
@@ -55,7 +57,8 @@ def _params(algorithm) -> dict:
 #: the off-policy methods with replicas: DAMAC, DAMAC with gradient clipping active, MADDPG (it clips at 0.5)
 REPLICATED = {"damac": lambda: DamacConfig(entropy_coeff=0.01),
               "damac_clipped": lambda: DamacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.2),
-              "maddpg": lambda: MaddpgConfig(max_grad_norm=0.05)}
+              "maddpg": lambda: MaddpgConfig(max_grad_norm=0.05),
+              "maac": lambda: MaacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.5)}
 
 
 @pytest.mark.parametrize("method", list(REPLICATED))
@@ -67,9 +70,9 @@ def test_one_replica_never_reaches_another_replicas_update(method):
     # (not copy.deepcopy: the copied optimisers would keep stepping the original TensorDictParams)
     with torch.no_grad():
         for p in perturbed.loss.actor_network_params.values(True, True):
-            _rows(p, 1).add_(torch.randn_like(_rows(p, 1)))
+            _rows(p, 1, R).add_(torch.randn_like(_rows(p, 1, R)))
         for p in perturbed.loss.qvalue_network_params.values(True, True):
-            _rows(p, 1).mul_(3.0)
+            _rows(p, 1, R).mul_(3.0)
     data = _sample(R * B)
     other = data.clone()
     other[B:2 * B] = _sample(B, seed=7)  # replica 1's rows of the sample: other transitions
@@ -82,8 +85,8 @@ def test_one_replica_never_reaches_another_replicas_update(method):
     after, after_perturbed = _params(algorithm), _params(perturbed)
     for key, value in after.items():
         for r in (0, 2):
-            assert torch.equal(_rows(value, r), _rows(after_perturbed[key], r)), (key, r)
-    moved = [k for k in after if not torch.equal(_rows(after[k], 1), _rows(after_perturbed[k], 1))]
+            assert torch.equal(_rows(value, r, R), _rows(after_perturbed[key], r, R)), (key, r)
+    moved = [k for k in after if not torch.equal(_rows(after[k], 1, R), _rows(after_perturbed[k], 1, R))]
     assert moved, "replica 1 did not see its own perturbation"
     for key in ("loss_actor", "loss_qvalue", "td_error"):  # per-replica diagnostics, [R]
         assert outs[0][key].shape == (R,)
@@ -91,7 +94,58 @@ def test_one_replica_never_reaches_another_replicas_update(method):
         assert outs[0][key][1] != outs[1][key][1]
 
 
-@pytest.mark.parametrize("config", [DamacConfig, MaddpgConfig])
+def test_one_coma_replica_never_reaches_another_replicas_update():
+    """COMA (on-policy) on a replica-major batch of trajectories ``[R*E, T]``: perturb replica 1's networks
+    and episodes; replicas 0 and 2 take the same critic minibatches and steps and end bit for bit equal."""
+    R, E, T = 3, 4, 10
+    config = lambda: ComaConfig(critic_minibatches=4, target_update_interval=2)  # noqa: E731  copies mid-update
+    algorithm, perturbed = [build_algorithm(config(), N, OBS, A, replicas=R)
+                            for _ in range(2) if torch.manual_seed(0)]
+    with torch.no_grad():
+        for p in perturbed.loss.actor_network_params.values(True, True):
+            if p.ndim:  # not the exploration epsilon, one schedule for all
+                _rows(p, 1, R).add_(torch.randn_like(_rows(p, 1, R)))
+        for p in perturbed.loss.qvalue_network_params.values(True, True):
+            _rows(p, 1, R).mul_(3.0)
+    data = _sample(R * E * T).reshape(R * E, T)
+    other = data.clone()
+    other[E:2 * E] = _sample(E * T, seed=7).reshape(E, T)
+    outs = []
+    for alg, batch in ((algorithm, data), (perturbed, other)):
+        torch.manual_seed(1)
+        for _ in range(2):
+            out = alg.update(batch.clone())
+        outs.append(out)
+    after, after_perturbed = _params(algorithm), _params(perturbed)
+    for key, value in after.items():
+        for r in (0, 2):
+            assert torch.equal(_rows(value, r, R), _rows(after_perturbed[key], r, R)), (key, r)
+    assert any(not torch.equal(_rows(after[k], 1, R), _rows(after_perturbed[k], 1, R)) for k in after)
+    assert outs[0]["gradient_steps"] == 4 + 1  # one update: 4 critic minibatches, 1 policy step
+    for key in ("loss_actor", "loss_qvalue", "td_error", "advantage", "entropy"):
+        assert outs[0][key].shape == (R,)
+        assert outs[0][key][0] == outs[1][key][0] and outs[0][key][2] == outs[1][key][2]
+
+
+def test_coma_replicas_permute_their_own_rows():
+    """Each critic minibatch holds the same number of rows of every replica, and each replica's rows are a
+    permutation of its own block (no row of another replica)."""
+    R, rows = 3, 60
+    coma = build_algorithm(ComaConfig(critic_minibatches=4), N, OBS, A, replicas=R)
+    chunks = coma._minibatches(rows, "cpu")
+    assert len(chunks) == 4
+    per = rows // R
+    for chunk in chunks:
+        blocks = chunk.reshape(R, -1)
+        for r in range(R):
+            assert ((blocks[r] >= r * per) & (blocks[r] < (r + 1) * per)).all()
+    seen = torch.cat([c.reshape(R, -1) for c in chunks], 1)  # [R, per]
+    for r in range(R):
+        assert torch.equal(seen[r].sort().values, torch.arange(r * per, (r + 1) * per))
+    assert not torch.equal(seen[0] - seen[0].min(), seen[1] - seen[1].min())  # their own permutations
+
+
+@pytest.mark.parametrize("config", [DamacConfig, MaddpgConfig, MaacConfig])
 def test_a_replicas_critic_step_is_the_single_runs_step(config):
     """Replica 0 of a replicated update on ``[R*B]`` takes the critic step a single run takes on its B rows."""
     R, B = 2, 32
@@ -146,7 +200,7 @@ def test_each_replica_draws_its_own_random_numbers():
     state = algorithm.loss.state_dict()
     for key, value in state.items():
         if value.ndim:
-            state[key] = torch.cat([_rows(value, 0)] * R)
+            state[key] = torch.cat([_rows(value, 0, R)] * R)
     algorithm.loss.load_state_dict(state)
     obs = torch.randn(B, N, OBS).repeat(R, 1, 1)  # the same B observations for both replicas
     td = TensorDict({"agents": TensorDict({"observation": obs}, [R * B, N])}, [R * B])
@@ -174,7 +228,35 @@ def _cfg(*extra):
     return to_run_config(compose_cfg([*TINY, "logger=none", *extra]))
 
 
-@pytest.mark.parametrize("algo", ["damac", "maddpg"])
+def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
+    """MAAC's reward normalisation with replicas: replica r's sampled rewards become (r - mean_r) / std_r
+    over the rewards in replica r's column of the buffer (numpy's std, ddof 0), per agent."""
+    import numpy as np
+
+    trainer = Trainer(_cfg("algo=maac", "train.num_seeds=2", "train.episodes=6", "train.eval_every=0",
+                           "train.checkpoint_every=0"), tmp_path)
+    trainer.train()
+    stored = trainer.buffer[:]  # [N, R]
+    raw = stored.get(("next", "agents", "reward")).numpy()  # [N, R, n, 1]
+    mean, std = trainer.reward_statistics()
+    assert mean.shape == (2, raw.shape[2], 1)
+    for r in range(2):
+        np.testing.assert_allclose(mean[r].numpy(), raw[:, r].mean(0), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(std[r].numpy(), raw[:, r].std(0), rtol=1e-5)
+    assert not np.allclose(raw[:, 0].mean(0), raw[:, 1].mean(0))  # the replicas' statistics differ
+    B = 5
+    sample = torch.cat([stored[:B, 0], stored[B:2 * B, 1]])  # a replica-major sample of known transitions
+    trainer.buffer.sample = lambda: sample.clone()
+    seen = []
+    original = trainer.loss.qvalue_loss
+    trainer.loss.qvalue_loss = lambda td: seen.append(td.get(("next", "agents", "reward")).clone()) or original(td)
+    trainer.update()
+    expected = np.concatenate([(raw[:B, 0] - raw[:, 0].mean(0)) / raw[:, 0].std(0),
+                               (raw[B:2 * B, 1] - raw[:, 1].mean(0)) / raw[:, 1].std(0)])
+    np.testing.assert_allclose(seen[0].numpy(), expected, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("algo", ["damac", "maddpg", "maac", "coma"])
 def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_path, algo):
     """Replica r of ``num_seeds=2 seed=5`` evaluates its untrained networks exactly as ``seed=5 + r`` does,
     on the same evaluation episodes."""
@@ -183,6 +265,22 @@ def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_
         single = Trainer(_cfg(f"seed={seed}", f"algo={algo}"), tmp_path / f"single{seed}").evaluate()[0]
         assert replicas[r] == single
     assert replicas[0][0]["return"] != replicas[1][0]["return"]
+
+
+@pytest.mark.parametrize("algo", ["maac", "maddpg", "coma"])
+def test_every_method_with_replicas_trains_each_seed(tmp_path, algo):
+    """``num_seeds=2`` trains MAAC, MADDPG and COMA end to end: each seed's tables, finite losses, and
+    seeds that learn differently."""
+    import math
+
+    run(_cfg(f"algo={algo}", "train.episodes=4", "train.num_seeds=2", "seed=0"), tmp_path)
+    rows = {seed: read_rows(tmp_path / f"seed{seed}" / "train.csv") for seed in (0, 1)}
+    for seed, table in rows.items():
+        assert [int(r["episode"]) for r in table] == [1, 2, 3, 4], seed
+        losses = [float(r["loss_qvalue"]) for r in table if r["loss_qvalue"] not in ("", "nan")]
+        assert losses and all(math.isfinite(v) for v in losses), (seed, losses)
+        assert (tmp_path / f"seed{seed}" / "eval.csv").exists()
+    assert [r["loss_qvalue"] for r in rows[0]] != [r["loss_qvalue"] for r in rows[1]]
 
 
 def test_num_seeds_one_is_the_single_run(tmp_path):
@@ -250,8 +348,8 @@ def test_num_seeds_resumes_after_kill_9(tmp_path):
 
 @pytest.mark.parametrize("overrides, message", [
     (["train.num_seeds=0"], "config train.num_seeds=0 is not allowed: must be >= 1"),
-    (["train.num_seeds=2", "algo=maac"], "config train.num_seeds=2 is not allowed: seeds side by side are supported "
-                                         "for algo.name in ['damac', 'maddpg'], not 'maac'"),
+    (["train.num_seeds=2", "algo=mappo"], "config train.num_seeds=2 is not allowed: seeds side by side are "
+                                          "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], not 'mappo'"),
     (["train.num_seeds=2", "algo=mappo"], "not 'mappo': run one process per seed"),
 ])
 def test_bad_num_seeds_is_refused_by_name(overrides, message):
@@ -260,7 +358,7 @@ def test_bad_num_seeds_is_refused_by_name(overrides, message):
 
 
 def test_replicated_networks_refuse_what_would_couple_replicas():
-    for config in (DamacConfig, MaddpgConfig):
+    for config in (DamacConfig, MaddpgConfig, ComaConfig):
         with pytest.raises(ValueError, match="algo.share_params=true is not allowed with train.num_seeds=2"):
             build_algorithm(config(share_params=True), N, OBS, A, replicas=2)
     algorithm = build_algorithm(DamacConfig(), N, OBS, A, replicas=2)

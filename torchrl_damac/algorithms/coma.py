@@ -54,14 +54,20 @@ class Coma(Algorithm):
     config_class = ComaConfig
     on_policy = True
     title = "COMA"
+    supports_replicas = True
 
-    def __init__(self, cfg: ComaConfig, n_agents, obs_dim, n_actions, device="cpu"):
-        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
-        net = dict(share_params=cfg.share_params, num_cells=cfg.hidden, depth=cfg.depth, device=self.device)
+    def __init__(self, cfg: ComaConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
+        if replicas > 1 and cfg.share_params:
+            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
+                             "replicas need per-agent networks; use train.num_seeds=1")
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
+        net = dict(share_params=cfg.share_params, num_cells=cfg.hidden, depth=cfg.depth, device=self.device,
+                   **({"replicas": replicas} if replicas > 1 else {}))
         self.actor = make_actor(n_agents, obs_dim, n_actions, epsilon=cfg.epsilon_start, **net)
         self._mixing = self.actor.module[0].module[1]
         self.loss = COMALoss(self.actor, make_critic(n_agents, obs_dim, n_actions, **net), gamma=cfg.gamma,
-                             lmbda=cfg.lmbda, entropy_coeff=cfg.entropy_coeff)
+                             lmbda=cfg.lmbda, entropy_coeff=cfg.entropy_coeff,
+                             **({"reduction": "none"} if replicas > 1 else {}))  # reduced per replica in update
         self.optimisers = {"actor": self._adam(self.loss.actor_network_params.values(True, True), cfg.lr_actor),
                            "critic": self._adam(self.loss.qvalue_network_params.values(True, True), cfg.lr_critic)}
         self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)  # called every K steps
@@ -81,27 +87,44 @@ class Coma(Algorithm):
         super().set_env_steps(env_steps)
         self._mixing.set_epsilon(self.epsilon(env_steps))
 
+    def _minibatches(self, rows: int, device) -> list[torch.Tensor]:
+        """One pass's critic minibatches: row indices of the flat batch ``[rows]``, a random permutation cut
+        into ``critic_minibatches`` chunks. With R replicas (a replica-major batch) every replica permutes
+        its own rows and each chunk is replica-major: the same number of rows of every replica."""
+        chunks = self.cfg.critic_minibatches
+        if self.replicas == 1:
+            return list(torch.randperm(rows, device=device).chunk(chunks))
+        R, per = self.replicas, rows // self.replicas
+        own = torch.rand(R, per, device=device).argsort(1)  # row r: a uniform permutation of replica r's rows
+        own = own + torch.arange(R, device=device).unsqueeze(1) * per  # as flat row indices, [R, per]
+        return [chunk.reshape(-1) for chunk in own.chunk(chunks, dim=1)]
+
     def update(self, batch) -> dict:
         c = self.cfg
+        R = self.replicas
+        # a mean over all entries, or over each replica's (dim 0 is replica-major): [R*B, ...] -> [R]
+        per_replica = (lambda x: x.mean()) if R == 1 else (lambda x: x.reshape(R, -1).mean(1))  # noqa: E731
         self.loss.compute_value_target(batch)
         flat = batch.reshape(-1)
         critic_params = list(self.loss.qvalue_network_params.values(True, True))
         losses_q, td_errors = [], []
         for _ in range(c.critic_epochs):
-            for index in torch.randperm(flat.shape[0], device=flat.device).chunk(c.critic_minibatches):
+            for index in self._minibatches(flat.shape[0], flat.device):
                 loss_q, meta = self.loss.qvalue_loss(flat[index])
-                self._step("critic", loss_q, critic_params, self.critic_max_grad_norm)
+                loss_q = per_replica(loss_q)  # each replica's own mean; their sum steps every replica alone
+                self._step("critic", loss_q.sum(), critic_params, self.critic_max_grad_norm)
                 self.critic_steps += 1
                 if self.critic_steps % c.target_update_interval == 0:
                     self.target_copy.step()
                 losses_q.append(loss_q.detach())
-                td_errors.append(meta["td_error"].abs().mean())
+                td_errors.append(per_replica(meta["td_error"].abs()))
         loss_actor, actor_meta = self.loss.actor_loss(flat)
-        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), c.max_grad_norm)
-        # 0-d tensors on the device (read once per logged episode by the Trainer)
+        loss_actor = per_replica(loss_actor)
+        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True), c.max_grad_norm)
+        # tensors on the device, 0-d ([R] for replicas), read once per logged episode by the Trainer
         return {"gradient_steps": len(losses_q) + 1, "loss_actor": loss_actor.detach(),
-                "loss_qvalue": torch.stack(losses_q).mean(), "td_error": torch.stack(td_errors).mean(),
-                "advantage": actor_meta["advantage"].mean(), "entropy": actor_meta["entropy"].mean(),
+                "loss_qvalue": torch.stack(losses_q).mean(0), "td_error": torch.stack(td_errors).mean(0),
+                "advantage": per_replica(actor_meta["advantage"]), "entropy": per_replica(actor_meta["entropy"]),
                 "epsilon": float(self._mixing.epsilon)}
 
     def _extra_state(self) -> dict:

@@ -61,12 +61,13 @@ class Maac(Damac):
 
     config_class = MaacConfig
     title = "MAAC"
-    supports_replicas = False  # the attention critic has no replica dimension yet
+    supports_replicas = True
 
     def _build_critic(self):
         c = self.cfg
         return make_attention_critic(self.n_agents, self.obs_dim, self.n_actions, num_cells=c.hidden,
-                                     heads=c.heads, input_norm=c.input_norm, device=self.device)
+                                     heads=c.heads, input_norm=c.input_norm, device=self.device,
+                                     **({"replicas": self.replicas} if self.replicas > 1 else {}))
 
     def _loss_options(self) -> dict:
         return {"attention_reg_coeff": self.cfg.attention_reg_coeff, "logits_reg_coeff": self.cfg.logits_reg_coeff}

@@ -34,15 +34,21 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 
 from .actor import _check_positive_int
+from .batched_mlp import split_replicas
 
 __all__ = ["AttentionCritic", "make_attention_critic"]
 
 _BN_EPS = 1e-5  # torch.nn.BatchNorm1d's default
 
 
-def _standardise(x: torch.Tensor) -> torch.Tensor:
+def _standardise(x: torch.Tensor, replicas: int = 1) -> torch.Tensor:
     """Batch standardisation over every dimension but the last two (``[*B, n, f]``): BatchNorm1d(affine=False)
-    in train mode, per agent and feature."""
+    in train mode, per agent and feature (and per replica: the statistics of each replica-major block)."""
+    if replicas > 1:
+        blocks = split_replicas(x.reshape(-1, *x.shape[-2:]), replicas)  # [R, M/R, n, f]
+        mean = blocks.mean(1, keepdim=True)
+        var = blocks.var(1, keepdim=True, correction=0)
+        return ((blocks - mean) / torch.sqrt(var + _BN_EPS)).reshape(x.shape)
     dims = tuple(range(x.ndim - 2))
     mean = x.mean(dims, keepdim=True)
     var = x.var(dims, keepdim=True, correction=0)
@@ -50,21 +56,57 @@ def _standardise(x: torch.Tensor) -> torch.Tensor:
 
 
 class _AgentLinear(nn.Module):
-    """``n`` independent linear layers applied at once: ``[*B, n, in] -> [*B, n, out]`` (one ``bmm``)."""
+    """``n`` independent linear layers applied at once: ``[*B, n, in] -> [*B, n, out]`` (one ``bmm``).
 
-    def __init__(self, n_agents: int, in_features: int, out_features: int, device=None):
+    With ``replicas=R`` the parameters have ``R*n`` rows (replica r's agent i in row ``r*n + i``) and the
+    flattened batch is R replica-major blocks, block r going through replica r's rows only."""
+
+    def __init__(self, n_agents: int, in_features: int, out_features: int, device=None, replicas: int = 1):
         super().__init__()
-        self.weight = nn.Parameter(torch.empty(n_agents, in_features, out_features, device=device))
-        self.bias = nn.Parameter(torch.empty(n_agents, out_features, device=device))
+        self.replicas = replicas
+        self.weight = nn.Parameter(torch.empty(replicas * n_agents, in_features, out_features, device=device))
+        self.bias = nn.Parameter(torch.empty(replicas * n_agents, out_features, device=device))
         bound = 1.0 / math.sqrt(in_features)  # nn.Linear's default initialisation, per agent
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         *batch, n, f = x.shape
+        if self.replicas > 1:
+            R = self.replicas
+            blocks = split_replicas(x.reshape(-1, n, f), R)  # [R, M/R, n, in]
+            flat = blocks.transpose(1, 2).reshape(R * n, -1, f)  # [R*n, M/R, in]
+            out = torch.baddbmm(self.bias.unsqueeze(1), flat, self.weight)  # [R*n, M/R, out]
+            return out.view(R, n, -1, out.shape[-1]).transpose(1, 2).reshape(*batch, n, -1)
         flat = x.reshape(-1, n, f).transpose(0, 1)  # [n, B, in]
         out = torch.baddbmm(self.bias.unsqueeze(1), flat, self.weight)  # [n, B, out]
         return out.transpose(0, 1).reshape(*batch, n, -1)
+
+
+class _ReplicaLinear(nn.Module):
+    """R independent ``nn.Linear(in, out)`` side by side, for the layers MAAC shares between agents.
+
+    ``weight`` is ``[R*out, in]`` (replica r's ``nn.Linear.weight`` in rows ``[r*out, (r+1)*out)``, so the
+    first dimension is replica-major like every replicated parameter) and ``bias`` ``[R*out]``; the input's
+    flattened batch is R replica-major blocks: ``[*B, n, in] -> [*B, n, out]``."""
+
+    def __init__(self, in_features: int, out_features: int, bias: bool, device, replicas: int):
+        super().__init__()
+        self.replicas, self.out_features = replicas, out_features
+        layers = [nn.Linear(in_features, out_features, bias=bias, device=device) for _ in range(replicas)]
+        self.weight = nn.Parameter(torch.cat([layer.weight.detach() for layer in layers]))
+        self.bias = nn.Parameter(torch.cat([layer.bias.detach() for layer in layers])) if bias else None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        *batch, n, f = x.shape
+        R, out = self.replicas, self.out_features
+        blocks = split_replicas(x.reshape(-1, f), R)  # [R, M/R*n, in]: a block's rows stay in its replica
+        weight = self.weight.view(R, out, f).transpose(1, 2)  # [R, in, out]
+        if self.bias is None:
+            y = torch.bmm(blocks, weight)
+        else:
+            y = torch.baddbmm(self.bias.view(R, 1, out), blocks, weight)
+        return y.reshape(*batch, n, out)
 
 
 class AttentionCritic(nn.Module):
@@ -78,6 +120,9 @@ class AttentionCritic(nn.Module):
         heads: attention heads; ``num_cells`` must be divisible by it (4 in MAAC).
         input_norm: MAAC's input BatchNorm (see the module docstring).
         device: device of the parameters.
+        replicas: independent copies side by side (``train.num_seeds``): every parameter gets R
+            replica-major rows (the shared ``W_q, W_k, W_v`` one set per replica) and the flattened batch
+            is R replica-major blocks, each seen only by its replica (BatchNorm statistics included).
 
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64)`` returns ``(values [*B, n, A],
@@ -96,8 +141,10 @@ class AttentionCritic(nn.Module):
         heads: int = 4,
         input_norm: bool = False,
         device: torch.device | str = "cpu",
+        replicas: int = 1,
     ):
         super().__init__()
+        self.replicas = _check_positive_int("replicas", replicas)
         self.n_agents = _check_positive_int("n_agents", n_agents)
         if n_agents < 2:
             raise ValueError(f"n_agents must be >= 2 for an attention critic (agents attend to the others), got {n_agents}")
@@ -109,14 +156,18 @@ class AttentionCritic(nn.Module):
             raise ValueError(f"num_cells={hidden} must be divisible by heads={heads}")
         self.head_dim = hidden // heads
         self.input_norm = bool(input_norm)
-        n, dev = n_agents, torch.device(device)
-        self.state_action_encoder = _AgentLinear(n, obs_dim + n_actions, hidden, dev)  # f_j(o_j, u_j)
-        self.state_encoder = _AgentLinear(n, obs_dim, hidden, dev)  # g_i(o_i)
-        self.query = nn.Linear(hidden, hidden, bias=False, device=dev)  # W_q, all heads side by side
-        self.key = nn.Linear(hidden, hidden, bias=False, device=dev)  # W_k
-        self.value = nn.Linear(hidden, hidden, device=dev)  # W_v, b_v
-        self.head_hidden = _AgentLinear(n, 2 * hidden, hidden, dev)  # h_i, first layer
-        self.head_out = _AgentLinear(n, hidden, n_actions, dev)  # h_i, output
+        n, dev, R = n_agents, torch.device(device), self.replicas
+        self.state_action_encoder = _AgentLinear(n, obs_dim + n_actions, hidden, dev, R)  # f_j(o_j, u_j)
+        self.state_encoder = _AgentLinear(n, obs_dim, hidden, dev, R)  # g_i(o_i)
+        if R == 1:
+            shared = lambda bias: nn.Linear(hidden, hidden, bias=bias, device=dev)  # noqa: E731
+        else:
+            shared = lambda bias: _ReplicaLinear(hidden, hidden, bias, dev, R)  # noqa: E731
+        self.query = shared(False)  # W_q, all heads side by side
+        self.key = shared(False)  # W_k
+        self.value = shared(True)  # W_v, b_v
+        self.head_hidden = _AgentLinear(n, 2 * hidden, hidden, dev, R)  # h_i, first layer
+        self.head_out = _AgentLinear(n, hidden, n_actions, dev, R)  # h_i, output
 
     def _split_heads(self, x: torch.Tensor) -> torch.Tensor:
         """``[*B, n, heads * d] -> [*B, heads, n, d]``."""
@@ -134,7 +185,7 @@ class AttentionCritic(nn.Module):
         state_action = torch.cat((observation, F.one_hot(action.long(), A).to(observation.dtype)), -1)
         state = observation
         if self.input_norm:
-            state_action, state = _standardise(state_action), _standardise(state)
+            state_action, state = _standardise(state_action, self.replicas), _standardise(state, self.replicas)
         encoded = F.leaky_relu(self.state_action_encoder(state_action))  # e_j, [*B, n, H]
         own = F.leaky_relu(self.state_encoder(state))  # s_i, [*B, n, H]
         queries = self._split_heads(self.query(own))  # [*B, heads, n, d]
@@ -158,8 +209,10 @@ def make_attention_critic(
     input_norm: bool = False,
     device: torch.device | str = "cpu",
     group: str = "agents",
+    replicas: int = 1,
 ) -> TensorDictModule:
-    """:class:`AttentionCritic` as a ``qvalue_network`` for :class:`~torchrl_damac.DAMACLoss` (MAAC).
+    """:class:`AttentionCritic` as a ``qvalue_network`` for :class:`~torchrl_damac.DAMACLoss` (MAAC);
+    ``replicas`` as there.
 
     Returns:
         A :class:`~tensordict.nn.TensorDictModule` reading ``(group, "observation")`` ``[*B, n, o]``
@@ -177,7 +230,7 @@ def make_attention_critic(
         torch.Size([4, 3, 5])
     """
     critic = AttentionCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, heads=heads,
-                             input_norm=input_norm, device=device)
+                             input_norm=input_norm, device=device, replicas=replicas)
     return TensorDictModule(
         critic,
         in_keys=[(group, "observation"), (group, "action")],

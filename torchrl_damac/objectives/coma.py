@@ -65,6 +65,7 @@ class COMALoss(LossModule):
     Keyword Args:
         gamma: discount (0.99). lmbda: the TD(lambda) weight (0.8 in pymarl).
         entropy_coeff: entropy bonus ``c_H >= 0`` (0 in pymarl, 0.001 in epymarl).
+        reduction: ``"mean"`` (default) over the batch, or ``"none"``: the per-sample losses ``[*B]``.
 
     The target critic (``target_qvalue_network_params``) is moved by the caller: pymarl copies it every
     200 critic steps (``torchrl.objectives.HardUpdate``).
@@ -104,14 +105,17 @@ class COMALoss(LossModule):
     target_qvalue_network_params: TensorDictParams
 
     def __init__(self, actor_network: ProbabilisticTensorDictSequential, qvalue_network: TensorDictModule, *,
-                 gamma: float = 0.99, lmbda: float = 0.8, entropy_coeff: float = 0.0):
+                 gamma: float = 0.99, lmbda: float = 0.8, entropy_coeff: float = 0.0, reduction: str = "mean"):
         _check_coeff("entropy_coeff", entropy_coeff)
+        if reduction not in ("mean", "none"):
+            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
         for name, value in (("gamma", gamma), ("lmbda", lmbda)):
             if not 0 <= value <= 1:
                 raise ValueError(f"{name} must be in [0, 1], got {value!r}")
         super().__init__()
         self.gamma, self.lmbda = float(gamma), float(lmbda)
         self.entropy_coeff = float(entropy_coeff)
+        self.reduction = reduction
         logits_module = actor_network.module[0] if hasattr(actor_network, "get_dist") else actor_network
         self.convert_to_functional(logits_module, "actor_network", create_target_params=False)
         self.convert_to_functional(qvalue_network, "qvalue_network", create_target_params=True)
@@ -184,7 +188,8 @@ class COMALoss(LossModule):
         action = tensordict.get(keys.action)
         q = self._at(self._q(tensordict, action, self.qvalue_network_params), action)  # [*B, n, 1]
         td_error = q - target
-        loss = td_error.pow(2).sum((-2, -1)).mean()
+        per_sample = td_error.pow(2).sum((-2, -1))  # [*B]
+        loss = per_sample if self.reduction == "none" else per_sample.mean()
         return loss, {"td_error": td_error.detach(), "q": q.detach()}
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
@@ -197,7 +202,8 @@ class COMALoss(LossModule):
         entropy = -(pi * log_pi).sum(-1)  # [*B, n]
         per_sample = (-(advantage.squeeze(-1) * self._at(log_pi, action).squeeze(-1)).mean(-1)
                       - self.entropy_coeff * entropy.mean(-1))
-        return per_sample.mean(), {"advantage": advantage, "entropy": entropy.detach()}
+        loss = per_sample if self.reduction == "none" else per_sample.mean()
+        return loss, {"advantage": advantage, "entropy": entropy.detach()}
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:

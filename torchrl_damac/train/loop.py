@@ -180,8 +180,11 @@ class Trainer:
         if getattr(self.algorithm, "normalise_rewards", False):
             mean, std = self.reward_statistics()
             key = self._reward_key()
-            reward = sample.get(key)  # [batch, n, 1]
-            sample.set(key, (reward - mean) / std)  # a new tensor: the buffer keeps raw rewards
+            reward = sample.get(key)  # [batch, n, 1] (replicas: [R*batch, n, 1], replica-major)
+            if self.num_replicas > 1:  # each replica's rows by its own column's statistics
+                reward = reward.view(self.num_replicas, -1, *reward.shape[1:])
+                mean, std = mean.unsqueeze(1), std.unsqueeze(1)
+            sample.set(key, ((reward - mean) / std).reshape(sample.get(key).shape))  # new: the buffer keeps raw
         self.algorithm.shape_rewards(sample)  # the sample is a copy: the buffer keeps raw rewards
         out = self.algorithm.update(sample)
         self.counters["updates"] += out.get("gradient_steps", 1)
@@ -192,8 +195,9 @@ class Trainer:
         return unravel_key(("next", self.loss.tensor_keys.reward))
 
     def reward_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-agent mean and std (``[n, 1]`` each) of every reward the replay buffer holds, as MAAC
-        normalises them (``numpy.std``, ddof 0; a std below 1e-8 counts as 1e-8).
+        """Per-agent mean and std (``[n, 1]`` each; ``[R, n, 1]`` for R replicas, each over its own column)
+        of every reward the replay buffer holds, as MAAC normalises them (``numpy.std``, ddof 0; a std
+        below 1e-8 counts as 1e-8).
 
         Computed from the storage itself, so it is exact whatever the buffer has overwritten; cached
         until the next ``extend``.
@@ -202,7 +206,7 @@ class Trainer:
             storage = self.buffer.storage
             # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
             # slots are exactly what it holds; _storage is the preallocated TensorDict behind it
-            rewards = storage._storage.get(self._reward_key())[: len(storage)]  # [N, n, 1]
+            rewards = storage._storage.get(self._reward_key())[: len(storage)]  # [N, n, 1] or [N, R, n, 1]
             self._reward_stats = (rewards.mean(0), rewards.std(0, correction=0).clamp_min(1e-8))
         return self._reward_stats
 
