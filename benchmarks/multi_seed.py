@@ -1,9 +1,11 @@
 """Seeds side by side in one process against one process per seed, timed as whole processes.
 
     python benchmarks/multi_seed.py [--seeds 6] [--episodes 48] [--repeats 3] [--env bottleneck] [--parallel 2]
+                                    [--method damac]
 
-Two ways to train seeds ``0 .. S-1`` of the paper preset (DAMAC, no evaluation but the first and the
-last, no checkpoint but the last), each timed from the first process's start to the last one's end:
+Two ways to train seeds ``0 .. S-1`` of the paper preset (``--method``: a ``conf/method`` name, DAMAC by
+default; no evaluation but the first and the last, no checkpoint but the last), each timed from the
+first process's start to the last one's end:
 
 * **separate**: S processes of ``damac-train seed=k`` (one thread each), ``--parallel`` at a time (a
   new one starts when one ends), as a sweep on this machine would run them;
@@ -63,9 +65,10 @@ def main(argv=None) -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--env", default="bottleneck")
     parser.add_argument("--parallel", type=int, default=2, help="separate processes at a time, and num_seeds' threads")
+    parser.add_argument("--method", default="damac", help="a conf/method preset (damac, damac_ent, maac, coma, maddpg)")
     args = parser.parse_args(argv)
-    common = [f"env={args.env}", "experiment=paper", f"train.episodes={args.episodes}", "train.eval_every=0",
-              "train.checkpoint_every=0", "train.progress=false", "logger=none"]
+    common = [f"env={args.env}", "experiment=paper", f"method={args.method}", f"train.episodes={args.episodes}",
+              "train.eval_every=0", "train.checkpoint_every=0", "train.progress=false", "logger=none"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeats):
@@ -75,7 +78,7 @@ def main(argv=None) -> None:
             print(f"repeat {k + 1}: separate {a[0]:.1f} s, num_seeds {b[0]:.1f} s, ratio {a[0] / b[0]:.2f}", flush=True)
     seed_episodes = args.seeds * args.episodes
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"\n{args.seeds} seeds x {args.episodes} episodes of {args.env} (paper preset, DAMAC), {args.parallel} "
+    print(f"\n{args.seeds} seeds x {args.episodes} episodes of {args.env} (paper preset, method={args.method}), {args.parallel} "
           f"processes at a time vs one process with {args.parallel} threads; {os.cpu_count()} cores, load {load}\n")
     print("| way | wall s per repeat | median wall s | seed-episodes/s | median loop s |")
     print("|---|---|---|---|---|")
