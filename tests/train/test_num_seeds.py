@@ -54,28 +54,36 @@ def _params(algorithm) -> dict:
     return {k: v.detach().clone() for k, v in algorithm.loss.state_dict().items() if v.ndim}
 
 
-#: the off-policy methods with replicas: DAMAC, DAMAC with gradient clipping active, MADDPG (it clips at 0.5)
+#: the methods with replicas: DAMAC, DAMAC with gradient clipping active, MADDPG and MAAC (both clip),
+#: and on-policy COMA (4 critic minibatches and a target copy every 2 critic steps, so within an update)
 REPLICATED = {"damac": lambda: DamacConfig(entropy_coeff=0.01),
               "damac_clipped": lambda: DamacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.2),
               "maddpg": lambda: MaddpgConfig(max_grad_norm=0.05),
-              "maac": lambda: MaacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.5)}
+              "maac": lambda: MaacConfig(max_grad_norm=0.05, critic_max_grad_norm=0.5),
+              "coma": lambda: ComaConfig(critic_minibatches=4, target_update_interval=2)}
 
 
 @pytest.mark.parametrize("method", list(REPLICATED))
 def test_one_replica_never_reaches_another_replicas_update(method):
-    """Perturb replica 1's parameters and data: replicas 0 and 2 update bit for bit as before."""
-    R, B = 3, 64
+    """Perturb replica 1's parameters and data: replicas 0 and 2 update bit for bit as before.
+
+    The data is a replay sample ``[R*B]`` (off-policy) or, for COMA, a batch of trajectories ``[R*E, T]``;
+    either way replica r's rows are the r-th block of the first dimension."""
+    R, rows = 3, 64
     algorithm, perturbed = [build_algorithm(REPLICATED[method](), N, OBS, A, replicas=R)
                             for _ in range(2) if torch.manual_seed(0)]  # the same initial networks
     # (not copy.deepcopy: the copied optimisers would keep stepping the original TensorDictParams)
     with torch.no_grad():
         for p in perturbed.loss.actor_network_params.values(True, True):
-            _rows(p, 1, R).add_(torch.randn_like(_rows(p, 1, R)))
+            if p.ndim:  # not COMA's exploration epsilon, one schedule for all
+                _rows(p, 1, R).add_(torch.randn_like(_rows(p, 1, R)))
         for p in perturbed.loss.qvalue_network_params.values(True, True):
             _rows(p, 1, R).mul_(3.0)
-    data = _sample(R * B)
+    as_batch = (lambda td: td.reshape(-1, 8)) if method == "coma" else (lambda td: td)  # noqa: E731  [R*E, T=8]
+    data = as_batch(_sample(R * rows))
     other = data.clone()
-    other[B:2 * B] = _sample(B, seed=7)  # replica 1's rows of the sample: other transitions
+    block = data.shape[0] // R
+    other[block:2 * block] = as_batch(_sample(rows, seed=7))  # replica 1's rows: other transitions
     outs = []
     for alg, sample in ((algorithm, data), (perturbed, other)):
         torch.manual_seed(1)  # the same random numbers for both
@@ -88,43 +96,13 @@ def test_one_replica_never_reaches_another_replicas_update(method):
             assert torch.equal(_rows(value, r, R), _rows(after_perturbed[key], r, R)), (key, r)
     moved = [k for k in after if not torch.equal(_rows(after[k], 1, R), _rows(after_perturbed[k], 1, R))]
     assert moved, "replica 1 did not see its own perturbation"
-    for key in ("loss_actor", "loss_qvalue", "td_error"):  # per-replica diagnostics, [R]
+    diagnostics = ("loss_actor", "loss_qvalue", "td_error") + (("advantage", "entropy") if method == "coma" else ())
+    for key in diagnostics:  # per-replica diagnostics, [R]
         assert outs[0][key].shape == (R,)
         assert outs[0][key][0] == outs[1][key][0] and outs[0][key][2] == outs[1][key][2]
         assert outs[0][key][1] != outs[1][key][1]
-
-
-def test_one_coma_replica_never_reaches_another_replicas_update():
-    """COMA (on-policy) on a replica-major batch of trajectories ``[R*E, T]``: perturb replica 1's networks
-    and episodes; replicas 0 and 2 take the same critic minibatches and steps and end bit for bit equal."""
-    R, E, T = 3, 4, 10
-    config = lambda: ComaConfig(critic_minibatches=4, target_update_interval=2)  # noqa: E731  copies mid-update
-    algorithm, perturbed = [build_algorithm(config(), N, OBS, A, replicas=R)
-                            for _ in range(2) if torch.manual_seed(0)]
-    with torch.no_grad():
-        for p in perturbed.loss.actor_network_params.values(True, True):
-            if p.ndim:  # not the exploration epsilon, one schedule for all
-                _rows(p, 1, R).add_(torch.randn_like(_rows(p, 1, R)))
-        for p in perturbed.loss.qvalue_network_params.values(True, True):
-            _rows(p, 1, R).mul_(3.0)
-    data = _sample(R * E * T).reshape(R * E, T)
-    other = data.clone()
-    other[E:2 * E] = _sample(E * T, seed=7).reshape(E, T)
-    outs = []
-    for alg, batch in ((algorithm, data), (perturbed, other)):
-        torch.manual_seed(1)
-        for _ in range(2):
-            out = alg.update(batch.clone())
-        outs.append(out)
-    after, after_perturbed = _params(algorithm), _params(perturbed)
-    for key, value in after.items():
-        for r in (0, 2):
-            assert torch.equal(_rows(value, r, R), _rows(after_perturbed[key], r, R)), (key, r)
-    assert any(not torch.equal(_rows(after[k], 1, R), _rows(after_perturbed[k], 1, R)) for k in after)
-    assert outs[0]["gradient_steps"] == 4 + 1  # one update: 4 critic minibatches, 1 policy step
-    for key in ("loss_actor", "loss_qvalue", "td_error", "advantage", "entropy"):
-        assert outs[0][key].shape == (R,)
-        assert outs[0][key][0] == outs[1][key][0] and outs[0][key][2] == outs[1][key][2]
+    if method == "coma":
+        assert outs[0]["gradient_steps"] == 4 + 1  # one update: 4 critic minibatches, 1 policy step
 
 
 def test_coma_replicas_permute_their_own_rows():

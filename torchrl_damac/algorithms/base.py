@@ -130,6 +130,10 @@ class Algorithm:
             raise ValueError(f"train.num_seeds={replicas} is not allowed with algo.name={cfg.name!r}: seeds side by "
                              "side in one process need a method with replicated networks (damac); run one "
                              "process per seed instead (train.num_seeds=1)")
+        if replicas != 1 and cfg.share_params:
+            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
+                             "replicas need per-agent networks (one network for all agents has no replica rows); "
+                             "use train.num_seeds=1")
         self.replicas = int(replicas)
         self.cfg = cfg
         self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions

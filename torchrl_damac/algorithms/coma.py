@@ -57,9 +57,6 @@ class Coma(Algorithm):
     supports_replicas = True
 
     def __init__(self, cfg: ComaConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
-        if replicas > 1 and cfg.share_params:
-            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
-                             "replicas need per-agent networks; use train.num_seeds=1")
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         net = dict(share_params=cfg.share_params, num_cells=cfg.hidden, depth=cfg.depth, device=self.device,
                    **({"replicas": replicas} if replicas > 1 else {}))

@@ -51,9 +51,6 @@ class Damac(OffPolicyActorCritic):
 
     def __init__(self, cfg: DamacConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         self.normalise_rewards = cfg.normalise_rewards
-        if replicas > 1 and cfg.share_params:
-            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
-                             "replicas need per-agent networks; use train.num_seeds=1")
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         self.actor = self.loss.actor_network
 

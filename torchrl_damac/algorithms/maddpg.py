@@ -40,12 +40,6 @@ class Maddpg(OffPolicyActorCritic):
     title = "MADDPG"
     supports_replicas = True
 
-    def __init__(self, cfg: MaddpgConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
-        if replicas > 1 and cfg.share_params:
-            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
-                             "replicas need per-agent networks; use train.num_seeds=1")
-        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
-
     def _build_loss(self) -> MADDPGLoss:
         c = self.cfg
         replicas = {"replicas": self.replicas} if self.replicas > 1 else {}
