@@ -4,10 +4,12 @@ The R replicas share the process, not their state:
 
 * **envs**: one batched env of ``R * num_envs`` rollouts, replica-major (rollouts ``[r*E, (r+1)*E)`` are
   replica r's); every rollout draws its own episodes from the env's generator;
-* **networks and optimiser state**: R*n parameter rows in the batched MLPs (see
-  :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`), initialised as the single run of
-  seed ``seed + r`` initialises its networks; Adam and ``SoftUpdate`` act elementwise, and each
-  replica's loss is its own mean (the algorithm reduces per replica), so no gradient crosses replicas;
+* **networks and optimiser state**: every parameter's first dimension holds the R replicas' blocks
+  (R*n rows in the batched MLPs, see :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`;
+  one block per replica for MAAC's shared attention layers), initialised as the single run of seed
+  ``seed + r`` initialises its networks; Adam and ``SoftUpdate`` act elementwise, each replica's loss is
+  its own mean (the algorithm reduces per replica) and gradient clipping is per replica, so no gradient
+  crosses replicas;
 * **replay**: one TorchRL ``LazyTensorStorage`` whose items are ``[R]``: replica r's transitions live
   in column r, and :class:`ReplicaSampler` draws every replica's own uniform indices (its own slice of
   each random draw), so a replica never reads another's data;
