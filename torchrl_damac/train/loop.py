@@ -181,10 +181,11 @@ class Trainer:
             mean, std = self.reward_statistics()
             key = self._reward_key()
             reward = sample.get(key)  # [batch, n, 1] (replicas: [R*batch, n, 1], replica-major)
+            shape = reward.shape
             if self.num_replicas > 1:  # each replica's rows by its own column's statistics
-                reward = reward.view(self.num_replicas, -1, *reward.shape[1:])
+                reward = reward.view(self.num_replicas, -1, *shape[1:])
                 mean, std = mean.unsqueeze(1), std.unsqueeze(1)
-            sample.set(key, ((reward - mean) / std).reshape(sample.get(key).shape))  # new: the buffer keeps raw
+            sample.set(key, ((reward - mean) / std).reshape(shape))  # a new tensor: the buffer keeps raw rewards
         self.algorithm.shape_rewards(sample)  # the sample is a copy: the buffer keeps raw rewards
         out = self.algorithm.update(sample)
         self.counters["updates"] += out.get("gradient_steps", 1)
