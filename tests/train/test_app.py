@@ -31,6 +31,22 @@ def compose_cfg(overrides):
         return compose(config_name="config", overrides=overrides)
 
 
+def kill_9_after_first_checkpoint(overrides, run_dir: Path, table: Path, rows: int = 8, timeout: float = 240):
+    """Start the app in ``run_dir`` and SIGKILL it once ``checkpoint.pt`` exists and ``table`` has ``rows`` rows."""
+    proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={run_dir}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + timeout
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            if (run_dir / "checkpoint.pt").exists() and table.exists() and len(read_rows(table)) >= rows:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the run finished before it could be killed; give it more episodes"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+
+
 def read_rows(path: Path, drop=("wall_time",)):
     with path.open() as f:
         rows = list(csv.DictReader(f))
@@ -113,19 +129,7 @@ def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     run(to_run_config(compose_cfg(overrides)), unbroken)
 
     victim = tmp_path / "victim"
-    cmd = [sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={victim}"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    try:
-        while time.time() < deadline and proc.poll() is None:
-            rows = read_rows(victim / "train.csv") if (victim / "train.csv").exists() else []
-            if (victim / "checkpoint.pt").exists() and len(rows) >= 8:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the run finished before it could be killed; give it more episodes"
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
+    kill_9_after_first_checkpoint(overrides, victim, victim / "train.csv")
     done_before_kill = len(read_rows(victim / "train.csv"))
     assert done_before_kill < 24
     subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"resume={victim}",

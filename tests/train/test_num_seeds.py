@@ -6,11 +6,9 @@ a single run, deterministic, and resumable after a kill.
 """
 from __future__ import annotations
 
-import os
-import signal
+import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -19,13 +17,13 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_damac.algorithms import ComaConfig, DamacConfig, MaacConfig, MaddpgConfig, build_algorithm
+from torchrl_damac.algorithms import ComaConfig, DamacConfig, MaacConfig, MaddpgConfig, MappoConfig, build_algorithm
 from torchrl_damac.algorithms.base import clip_grad_norm_per_replica_
 from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import run, to_run_config
 from torchrl_damac.train.replicas import ReplicaSampler, build_replica_buffer
 
-from test_app import TINY, compose_cfg, read_rows
+from test_app import TINY, compose_cfg, kill_9_after_first_checkpoint, read_rows
 
 N, OBS, A = 3, 18, 5
 
@@ -303,19 +301,8 @@ def test_num_seeds_resumes_after_kill_9(tmp_path):
     unbroken = tmp_path / "unbroken"
     run(to_run_config(compose_cfg(overrides)), unbroken)
     victim = tmp_path / "victim"
-    proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={victim}"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     table = victim / "seed1" / "train.csv"
-    deadline = time.time() + 240
-    try:
-        while time.time() < deadline and proc.poll() is None:
-            if (victim / "checkpoint.pt").exists() and table.exists() and len(read_rows(table)) >= 8:
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the run finished before it could be killed; give it more episodes"
-        os.kill(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
+    kill_9_after_first_checkpoint(overrides, victim, table)
     assert len(read_rows(table)) < 24
     subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"resume={victim}",
                     f"hydra.run.dir={tmp_path / 'resume_hydra'}"], check=True, stdout=subprocess.DEVNULL)
@@ -328,11 +315,19 @@ def test_num_seeds_resumes_after_kill_9(tmp_path):
     (["train.num_seeds=0"], "config train.num_seeds=0 is not allowed: must be >= 1"),
     (["train.num_seeds=2", "algo=mappo"], "config train.num_seeds=2 is not allowed: seeds side by side are "
                                           "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], not 'mappo'"),
-    (["train.num_seeds=2", "algo=mappo"], "not 'mappo': run one process per seed"),
+    (["train.num_seeds=2", "algo=mappo"], "its centralised value network has no replica dimension): run one "
+                                          "process per seed (train.num_seeds=1)"),
 ])
 def test_bad_num_seeds_is_refused_by_name(overrides, message):
-    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]").replace(".", r"\.")):
+    with pytest.raises(ValueError, match=re.escape(message)):
         _cfg(*overrides)
+
+
+def test_plain_python_construction_refuses_replicas_by_the_same_rule():
+    with pytest.raises(ValueError, match=re.escape("config train.num_seeds=2 is not allowed: seeds side by side are "
+                                                   "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], "
+                                                   "not 'mappo' (TorchRL's MAPPOLoss")):
+        build_algorithm(MappoConfig(), N, OBS, A, replicas=2)
 
 
 def test_replicated_networks_refuse_what_would_couple_replicas():

@@ -38,14 +38,7 @@ def build_algorithm(cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int
         raise ValueError(f"config algo.name={cfg.name!r} is not allowed: known algorithms are {list(ALGORITHMS)}")
     if not isinstance(cfg, cls.config_class):
         raise TypeError(f"algo.name={cfg.name!r} needs a {cls.config_class.__name__}, got {type(cfg).__name__}")
-    if replicas != 1 and not cls.supports_replicas:
-        supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
-        raise ValueError(f"train.num_seeds={replicas} is not allowed with algo.name={cfg.name!r}: seeds side by side "
-                         f"in one process are supported for {supported}; run one process per seed "
-                         "(train.num_seeds=1) for the others")
-    if replicas != 1:
-        return cls(cfg, n_agents, obs_dim, n_actions, device, replicas=replicas)
-    return cls(cfg, n_agents, obs_dim, n_actions, device)
+    return cls(cfg, n_agents, obs_dim, n_actions, device, replicas=replicas)
 
 
 __all__ = ["ALGORITHMS", "AlgoConfig", "Algorithm", "Coma", "ComaConfig", "Damac", "DamacConfig", "Maac",

@@ -119,17 +119,30 @@ class Algorithm:
     title: ClassVar[str] = ""
     #: True: ``replicas > 1`` trains that many independent copies side by side (``train.num_seeds``)
     supports_replicas: ClassVar[bool] = False
+    #: where ``supports_replicas`` is False: why, for the refusal's message
+    no_replicas_reason: ClassVar[str] = "it has no replicated networks"
 
     loss: LossModule
     actor: torch.nn.Module
     optimisers: dict
 
+    @classmethod
+    def replicas_refusal(cls, replicas: int) -> str | None:
+        """``None`` where ``replicas`` copies side by side are allowed, else why not and what to do instead:
+        the one rule behind ``train.num_seeds``, for the config check and for plain-Python construction."""
+        if replicas == 1 or cls.supports_replicas:
+            return None
+        from torchrl_damac.algorithms import ALGORITHMS  # the registry imports this module
+
+        supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
+        return (f"seeds side by side are supported for algo.name in {supported}, not {cls.config_class.name!r} "
+                f"({cls.no_replicas_reason}): run one process per seed (train.num_seeds=1)")
+
     def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu", replicas: int = 1):
         cfg.validate()
-        if replicas != 1 and not self.supports_replicas:
-            raise ValueError(f"train.num_seeds={replicas} is not allowed with algo.name={cfg.name!r}: seeds side by "
-                             "side in one process need a method with replicated networks (damac); run one "
-                             "process per seed instead (train.num_seeds=1)")
+        refusal = self.replicas_refusal(replicas)
+        if refusal:
+            raise ValueError(f"config train.num_seeds={replicas} is not allowed: {refusal}")
         if replicas != 1 and cfg.share_params:
             raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
                              "replicas need per-agent networks (one network for all agents has no replica rows); "

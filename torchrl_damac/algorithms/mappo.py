@@ -65,9 +65,11 @@ class Mappo(Algorithm):
     config_class = MappoConfig
     on_policy = True
     title = "MAPPO"
+    no_replicas_reason = ("TorchRL's MAPPOLoss normalises the advantage and averages over the whole batch, and "
+                          "its centralised value network has no replica dimension")
 
-    def __init__(self, cfg: MappoConfig, n_agents, obs_dim, n_actions, device="cpu"):
-        super().__init__(cfg, n_agents, obs_dim, n_actions, device)
+    def __init__(self, cfg: MappoConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
+        super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         self.actor = make_actor(n_agents, obs_dim, n_actions, share_params=cfg.share_params, num_cells=cfg.hidden,
                                 depth=cfg.depth, device=self.device)
         critic = make_centralised_value(n_agents, obs_dim, num_cells=cfg.hidden, depth=cfg.depth, device=self.device)

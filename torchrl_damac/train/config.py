@@ -133,11 +133,9 @@ class RunConfig:
         for key in ("steps_per_update", "updates_per_cycle", "eval_episodes", "threads", "num_seeds"):
             if getattr(t, key) < 1:
                 bad(f"train.{key}", getattr(t, key), "must be >= 1")
-        if t.num_seeds > 1:
-            if not ALGORITHMS[a.name].supports_replicas:
-                supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
-                bad("train.num_seeds", t.num_seeds, f"seeds side by side are supported for algo.name in {supported}, "
-                    f"not {a.name!r}: run one process per seed (train.num_seeds=1)")
+        refusal = ALGORITHMS[a.name].replicas_refusal(t.num_seeds)
+        if refusal:
+            bad("train.num_seeds", t.num_seeds, refusal)
         if t.steps_per_batch is not None and t.steps_per_batch < 1:
             bad("train.steps_per_batch", t.steps_per_batch, "must be >= 1 or null")
         for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):
