@@ -131,6 +131,20 @@ def test_table1_cells_and_the_paper_beside_them(tmp_path):
     assert "| MAAC | 0 [0, 0] | 1.00 [1.00, 1.00] |" in text  # every DAMAC run beats every MAAC run
 
 
+def test_table1_measures_both_damac_variants_against_every_method(tmp_path):
+    write_run(tmp_path, "damac", [0, 100, 100], seed=0)  # the paper's DAMAC: entropy 0
+    write_run(tmp_path, "damac_ent", [0, 300, 300], entropy=0.01, seed=0)
+    write_run(tmp_path, "maac", [0, 200, 200], algo="maac", beta=0.0, entropy=0.01, seed=0)
+    text = table1_markdown(find_runs(tmp_path), "T", {}, ["DAMAC", "DAMAC (entropy 0.01)", "MAAC"],
+                           window=1, reps=50)
+    assert ("| method | IQM of highest reward [95% CI] | P(DAMAC run > this method's run) [95% CI] | "
+            "P(DAMAC (entropy 0.01) run > this method's run) [95% CI] |") in text
+    # each row: P(the column's DAMAC run > this row's run); a variant is not measured against itself
+    assert "| DAMAC | 100 [100, 100] | - | 1.00 [1.00, 1.00] |" in text
+    assert "| DAMAC (entropy 0.01) | 300 [300, 300] | 0.00 [0.00, 0.00] | - |" in text
+    assert "| MAAC | 200 [200, 200] | 0.00 [0.00, 0.00] | 1.00 [1.00, 1.00] |" in text
+
+
 def test_table3_measures_every_beta_against_the_best_mean_over_betas(tmp_path):
     # beta 1 is best (mean highest 100): h_rew = 100, threshold 0 + 0.9 * 100 = 90
     write_run(tmp_path, "b0", [0, 50, 50, 50, 50, 50], beta=0.0)

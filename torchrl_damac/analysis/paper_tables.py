@@ -124,19 +124,26 @@ def table1_markdown(runs: Sequence[Run], title: str, paper: dict, method_order: 
                 _fmt_mean_std(p[0], p[1]), "-" if p[2] is None else f"{p[2]}")
             lines.append(f"| {method} | {len(cell.seeds)} | {_fmt_mean_std(*cell.highest_mean_std)} | "
                          f"{format_episodes(cell.episodes_to)} | {paper_cells[0]} | {paper_cells[1]} |")
+        # every DAMAC variant at beta = 1 (the paper's, and the one with the entropy bonus) is measured
+        # against every other method: both appear wherever they differ
+        damac_at_1 = {r.method for r in scenario_runs if r.algorithm == "damac" and r.beta == 1.0}
+        references = [m for m in cells if m in damac_at_1] or ["DAMAC"]
         lines += ["", f"rliable (stratified bootstrap, {reps} resamples, 95% intervals; with this few seeds "
                   "the intervals are wide):", "",
-                  "| method | IQM of highest reward [95% CI] | P(DAMAC run > this method's run) [95% CI] |",
-                  "|---|---|---|"]
+                  "| method | IQM of highest reward [95% CI] | "
+                  + " | ".join(f"P({ref} run > this method's run) [95% CI]" for ref in references) + " |",
+                  "|---|---|" + "---|" * len(references)]
         iqm = iqm_interval({m: np.array(c.highest) for m, c in cells.items()}, reps=reps)
-        reference = cells.get("DAMAC")
         for method, cell in cells.items():
-            if reference is None or method == "DAMAC":
-                poi = "-"
-            else:
-                p, lo, hi = probability_of_improvement(np.array(reference.highest), np.array(cell.highest), reps=reps)
-                poi = f"{p:.2f} [{lo:.2f}, {hi:.2f}]"
-            lines.append(f"| {method} | {iqm[method][0]:.0f} [{iqm[method][1]:.0f}, {iqm[method][2]:.0f}] | {poi} |")
+            pois = []
+            for ref in references:
+                if ref not in cells or method == ref:
+                    pois.append("-")
+                    continue
+                p, lo, hi = probability_of_improvement(np.array(cells[ref].highest), np.array(cell.highest), reps=reps)
+                pois.append(f"{p:.2f} [{lo:.2f}, {hi:.2f}]")
+            lines.append(f"| {method} | {iqm[method][0]:.0f} [{iqm[method][1]:.0f}, {iqm[method][2]:.0f}] | "
+                         + " | ".join(pois) + " |")
         lines.append("")
     return "\n".join(lines)
 
