@@ -13,7 +13,9 @@ which is what the DAMAC update spends its time in (see ``benchmarks/update_throu
 ``compute_dtype=torch.bfloat16`` runs that forward (and so its backward) in bfloat16: the parameters
 stay float32 (the optimiser's master weights) and are cast at each call, the input is cast on the way
 in and the output back to the input's dtype on the way out. On CPUs with AMX the GEMMs are several
-times faster and the activations half the bytes; the values are bfloat16's (8 bits of mantissa).
+times faster and the activations half the bytes; the values are bfloat16's (8 bits of mantissa). On
+CPUs without bfloat16 GEMMs the GEMMs go through float32 with the same numbers
+(:mod:`torchrl_damac.modules.bf16_gemm`).
 Shared or centralised networks, and MLPs with layers other than ``Linear`` and elementwise
 activations, use the parent's forward unchanged.
 
@@ -28,6 +30,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MultiAgentMLP
+
+from torchrl_damac.modules.bf16_gemm import bf16_gemms
 
 __all__ = ["BatchedMultiAgentMLP", "agent_major_mlp", "split_replicas"]
 
@@ -132,7 +136,8 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         h = x.reshape(-1, n, n_in).permute(1, 2, 0)  # [n, in, B]
         if self.compute_dtype is not None:
             h = h.to(self.compute_dtype)
-        out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
+        with bf16_gemms(self.compute_dtype, x.device):
+            out = agent_major_mlp(self.agent_layers(), h)  # [n, out, B]
         return out.permute(2, 0, 1).to(x.dtype).contiguous().view(*batch, n, out.shape[1])
 
     def _forward_replicas(self, x: torch.Tensor) -> torch.Tensor:
@@ -143,7 +148,8 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         h = h.permute(0, 2, 3, 1).reshape(R * n, n_in, -1)  # [R*n, in, M/R]: row r*n + i is replica r's agent i
         if self.compute_dtype is not None:
             h = h.to(self.compute_dtype)
-        out = agent_major_mlp(self.agent_layers(), h)  # [R*n, out, M/R]
+        with bf16_gemms(self.compute_dtype, x.device):
+            out = agent_major_mlp(self.agent_layers(), h)  # [R*n, out, M/R]
         n_out = out.shape[1]
         out = out.view(R, n, n_out, -1).permute(0, 3, 1, 2)  # [R, M/R, n, out]
         return out.to(x.dtype).contiguous().view(*batch, n, n_out)

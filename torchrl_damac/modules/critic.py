@@ -31,6 +31,7 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from .actor import _check_positive_int
 from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp, split_replicas
+from .bf16_gemm import bf16_gemms
 
 __all__ = ["CounterfactualCritic", "counterfactual_inputs", "make_critic"]
 
@@ -147,8 +148,13 @@ class CounterfactualCritic(nn.Module):
                 f"action must have shape {[*batch, n]} (batch, n_agents) to match observation "
                 f"{list(observation.shape)}, got {list(action.shape)}"
             )
-        if self.replicas > 1:
-            return self._forward_replicas(observation, action)
+        with bf16_gemms(self.mlp.compute_dtype, observation.device):
+            if self.replicas > 1:
+                return self._forward_replicas(observation, action)
+            return self._forward_one(observation, action)
+
+    def _forward_one(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        *batch, n, obs_dim = observation.shape
         n_actions, joint = self.n_actions, n * obs_dim
         layers = self.mlp.agent_layers()  # in the compute dtype
         weight, bias = layers[0]  # W1 [n, H, n*o + n*A], b1 [n, H]
