@@ -81,3 +81,103 @@ def test_a_bf16_damac_update_moves_the_fp32_parameters():
     params = list(algo.loss.parameters())
     assert all(p.dtype == torch.float32 for p in params)
     assert sum(not torch.equal(b, p) for b, p in zip(before, params)) >= len(params) // 2
+
+
+# --- bfloat16 GEMMs through float32 (torchrl_damac/modules/bf16_gemm.py) ---------------------------------
+
+def _bf16(*shape, seed):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randn(*shape, generator=g).bfloat16()
+
+
+def _ulps_apart(x, y):
+    """How many bfloat16 steps apart two bfloat16 tensors are, elementwise (same-sign values)."""
+    return (x.view(torch.int16).int() - y.view(torch.int16).int()).abs()
+
+
+@pytest.mark.parametrize("op", ["bmm", "baddbmm", "baddbmm_", "matmul", "mm", "addmm", "linear", "@"])
+def test_gemms_through_float32_give_torch_s_own_bf16_gemm(op):
+    """The peer is torch's own bfloat16 kernel (float32 accumulation, one rounding): outside the mode
+    it computes the same GEMM natively; inside, it is upcast. They may differ only by the summation
+    order's last bit, and for the GEMMs that add a third operand (``baddbmm``, ``addmm``, ``linear``) by
+    one more step: torch's CPU kernel rounds the product to bfloat16 before adding, the upcast GEMM rounds
+    once at the end (as a GPU GEMM with a bias epilogue does)."""
+    from torchrl_damac.modules.bf16_gemm import Bf16GemmsViaFloat32
+
+    a3, b3, c3 = _bf16(3, 64, 256, seed=0), _bf16(3, 256, 96, seed=1), _bf16(3, 64, 96, seed=2)
+    a2, b2, c2 = a3[0], b3[0], c3[0]
+    calls = {
+        "bmm": lambda: torch.bmm(a3, b3), "baddbmm": lambda: torch.baddbmm(c3, a3, b3),
+        "baddbmm_": lambda: c3.clone().baddbmm_(a3, b3), "matmul": lambda: torch.matmul(a3, b3),
+        "mm": lambda: torch.mm(a2, b2), "addmm": lambda: torch.addmm(c2, a2, b2),
+        "linear": lambda: torch.nn.functional.linear(a2, b2.t(), c2[0]), "@": lambda: a3 @ b3,
+    }
+    native = calls[op]()
+    with Bf16GemmsViaFloat32():
+        upcast = calls[op]()
+    assert upcast.dtype == native.dtype == torch.bfloat16 and upcast.shape == native.shape
+    apart = _ulps_apart(upcast, native)
+    assert apart.max() <= (2 if op in ("baddbmm", "baddbmm_", "addmm", "linear") else 1)
+    assert (apart == 0).float().mean() > 0.99
+
+
+def test_the_upcast_bmm_backward_has_bf16_gradients_like_the_native_one():
+    from torchrl_damac.modules.bf16_gemm import Bf16GemmsViaFloat32
+
+    a, b, grad = _bf16(3, 64, 256, seed=0), _bf16(3, 256, 96, seed=1), _bf16(3, 64, 96, seed=2)
+    grads = []
+    for mode in (None, Bf16GemmsViaFloat32()):
+        x, y = a.clone().requires_grad_(), b.clone().requires_grad_()
+        if mode is None:
+            out = torch.bmm(x, y)
+        else:
+            with mode:
+                out = torch.bmm(x, y)
+        out.backward(grad)
+        grads.append((x.grad, y.grad))
+    for native, upcast in zip(*grads):
+        assert upcast.dtype == torch.bfloat16
+        assert _ulps_apart(upcast, native).max() <= 1
+
+
+def test_the_mode_leaves_float32_and_other_ops_alone():
+    from torchrl_damac.modules.bf16_gemm import Bf16GemmsViaFloat32
+
+    a, b = torch.randn(3, 8, 16), torch.randn(3, 16, 4)
+    with Bf16GemmsViaFloat32():
+        out = torch.bmm(a, b)
+        mixed = torch.bmm(a, b).bfloat16().exp()
+    assert torch.equal(out, torch.bmm(a, b))
+    assert torch.equal(mixed, torch.bmm(a, b).bfloat16().exp())
+
+
+def test_the_bf16_critic_uses_the_upcast_gemms_only_where_the_cpu_lacks_bf16_gemms(monkeypatch):
+    """On this CPU the bf16 critic's output is bfloat16's arithmetic either way: the upcast GEMMs and
+    torch's native (slow) bf16 GEMMs agree far more closely than either agrees with float32 (measured:
+    mean absolute differences 6e-7 and 4e-4)."""
+    import contextlib
+
+    from torchrl_damac.modules import bf16_gemm, critic as critic_module
+
+    assert bf16_gemm.bf16_gemms(torch.float32, "cpu").__class__ is contextlib.nullcontext
+    assert bf16_gemm.bf16_gemms(torch.bfloat16, "cuda").__class__ is contextlib.nullcontext
+    if bf16_gemm.cpu_has_bf16_gemm():
+        assert bf16_gemm.bf16_gemms(torch.bfloat16, "cpu").__class__ is contextlib.nullcontext
+        pytest.skip("this CPU has bfloat16 GEMMs: the upcast path is off")
+    assert isinstance(bf16_gemm.bf16_gemms(torch.bfloat16, "cpu"), bf16_gemm.Bf16GemmsViaFloat32)
+    torch.manual_seed(0)
+    critic = make_critic(N, O).module
+    fast = _bf16_copy(critic)
+    obs, act = torch.randn(B, N, O), torch.randint(A, (B, N))
+    contexts = []
+
+    def recording(dtype, device):
+        contexts.append(bf16_gemm.bf16_gemms(dtype, device))
+        return contexts[-1]
+
+    monkeypatch.setattr(critic_module, "bf16_gemms", recording)
+    ref, upcast = critic(obs, act), fast(obs, act)
+    assert [type(c) for c in contexts] == [contextlib.nullcontext, bf16_gemm.Bf16GemmsViaFloat32]
+    monkeypatch.setattr(critic_module, "bf16_gemms", lambda *a: contextlib.nullcontext())
+    native = fast(obs, act)
+    assert (upcast - native).abs().mean() * 100 < (native - ref).abs().mean()
