@@ -177,6 +177,21 @@ def measure(agents, obs_dim, batch_size=1024, seconds=3.0, warmup=1.0,
     return n / dt
 
 
+def count_flops(agents, obs_dim, batch_size=1024, seed=0):
+    """FLOPs of one update (after a first one that creates Adam's state), counted with
+    ``torch.utils.flop_counter`` (matmul-like ops, forward and backward), as for our own rows."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    model, rb, logger = build(agents, obs_dim, batch_size, None, seed)
+    sample = rb.sample(batch_size, to_gpu=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        _update(model, sample, logger)
+        with FlopCounterMode(display=False) as counter:
+            _update(model, sample, logger)
+    return counter.get_total_flops()
+
+
 def _foreign_modules():
     """Loaded modules of this project (the reference must run on its own code only)."""
     return sorted(k for k in sys.modules if k == "torchrl_damac" or k.startswith("torchrl_damac."))
@@ -206,12 +221,14 @@ def main():
         pass
     ups = measure(a.agents, a.obs_dim, a.batch_size, a.seconds, a.warmup,
                   a.include_sampling, a.buffer_fill, seed=a.seed, threads=1)
+    flops = count_flops(a.agents, a.obs_dim, a.batch_size, a.seed)
     bad = _foreign_modules()
     if bad:
         sys.exit("the MAAC reference run imported this project's modules: %r" % bad)
     print(json.dumps({"agents": a.agents, "obs_dim": a.obs_dim,
                       "batch_size": a.batch_size,
                       "updates_per_s": round(ups, 3),
+                      "flops_per_update": flops,
                       "threads": torch.get_num_threads()}))
 
 

@@ -82,7 +82,7 @@ SCALES = {
         long_steps=25, long_episodes=4, max_steps={"crossing_corridor": 20, "bottleneck": 20}, bootstrap_reps=100,
         overrides=("experiment=quick", "env.num_envs=2", "train.eval_every=2", "train.eval_episodes=2",
                    "train.heatmap_episodes=2", "train.batch_size=16", "train.buffer_size=1000",
-                   "train.steps_per_update=10", "train.checkpoint_every=2", *_QUIET)),
+                   "train.steps_per_update=10", "train.checkpoint_every=2", "train.figures=rollout", *_QUIET)),
     # about four hours on two cores (2 runs at a time, one thread each; measured cost per run of about
     # 0.6 core-s per Bottleneck episode and 2.4 per Crossing Corridor episode, averaged over the methods):
     # Bottleneck 3 seeds x 1000 episodes with beta in {0, 1, 2} (30 runs, ~300 core-min); Crossing

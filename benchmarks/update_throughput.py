@@ -53,7 +53,7 @@ import torch
 from tensordict import TensorDict
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_flatten
-from torch.utils.flop_counter import flop_registry
+from torch.utils.flop_counter import FlopCounterMode, flop_registry
 from torchrl.objectives import SoftUpdate
 
 from torchrl_damac.modules import make_actor, make_critic
@@ -294,9 +294,17 @@ def measure_algorithms(seconds: float, batch_size: int, device="cpu") -> list[di
             torch.manual_seed(0)
             update = algorithm_update(algorithm, n, obs_dim, batch_size, device, **config)
             update()  # steady state: the first step also creates Adam's state
-            rows.append({"algorithm": name, "scenario": scenario, "agents": n,
+            rows.append({"algorithm": name, "scenario": scenario, "agents": n, "flops": update_flops(update),
                          "ups": rate(update, seconds, device=device)})
-    return rows
+    ceiling = matmul_ceiling(seconds) if device == "cpu" else None
+    return [dict(r, ceiling=ceiling) for r in rows]
+
+
+def update_flops(update) -> int:
+    """FLOPs of one call of ``update`` (``torch.utils.flop_counter``'s formulas, forward and backward)."""
+    with FlopCounterMode(display=False) as counter:
+        update()
+    return counter.get_total_flops()
 
 
 def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
@@ -307,7 +315,8 @@ def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
         cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
                "--batch-size", str(batch_size), "--seconds", str(seconds)]
         line = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
-        out[n] = json.loads(line)["updates_per_s"]
+        result = json.loads(line)
+        out[n] = {"ups": result["updates_per_s"], "flops": result["flops_per_update"]}
     return out
 
 
@@ -321,12 +330,26 @@ def main_algorithms(args) -> None:
     rows = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
     reference = maac_reference(args.maac_dir, args.seconds, args.batch_size) if args.maac_dir else {}
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
-    print("| algorithm | scenario | agents | updates/s | ms/update | MAAC reference updates/s (same run) | ours / reference |")
-    print("|---|---|---|---|---|---|---|")
+    ceiling = rows[0]["ceiling"]
+    if ceiling:
+        print(f"GEMM ceiling ([1024, 128] x [128, 128] loop, 1 thread, same child process): {ceiling / 1e9:.1f} GFLOP/s\n")
+    print("| algorithm | scenario | agents | updates/s | ms/update | MFLOP/update | GFLOP/s | of GEMM ceiling "
+          "| MAAC reference updates/s (same run) | reference MFLOP/update | reference GFLOP/s | ours / reference "
+          "| ours / reference at most (ours at the ceiling) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ref = reference.get(r["agents"]) if r["algorithm"] == "maac" else None
-        ref_cells = f"{ref:.1f} | {r['ups'] / ref:.1f}x" if ref else " | "
-        print(f"| {r['algorithm']} | {r['scenario']} | {r['agents']} | {r['ups']:.1f} | {1e3 / r['ups']:.1f} | {ref_cells} |")
+        rate_ = r["flops"] * r["ups"]
+        share = f"{rate_ / ceiling:.0%}" if ceiling else ""
+        cells = [r["algorithm"], r["scenario"], r["agents"], f"{r['ups']:.1f}", f"{1e3 / r['ups']:.1f}",
+                 f"{r['flops'] / 1e6:.0f}", f"{rate_ / 1e9:.1f}", share]
+        if ref:
+            bound = f"{ceiling / r['flops'] / ref['ups']:.1f}x" if ceiling else ""
+            cells += [f"{ref['ups']:.1f}", f"{ref['flops'] / 1e6:.0f}", f"{ref['flops'] * ref['ups'] / 1e9:.1f}",
+                      f"{r['ups'] / ref['ups']:.1f}x", bound]
+        else:
+            cells += [""] * 5
+        print("| " + " | ".join(map(str, cells)) + " |")
 
 
 def main() -> None:

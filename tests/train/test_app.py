@@ -88,6 +88,7 @@ def test_unknown_scenario_or_algorithm_lists_the_known_ones():
     ("device=cuda:7", "device='cuda:7'"),
     ("env.name=maze", "known scenarios are"),
     ("env.lambda_floor=1.5", "env.lambda_floor=1.5"),
+    ("train.figures=some", "train.figures='some' is not allowed: all or rollout or none"),
 ])
 def test_bad_values_fail_before_training(override, message):
     overrides = ["train.buffer_size=1024"] if "batch_size" in override else []
@@ -107,6 +108,19 @@ def test_app_end_to_end_writes_every_artifact(tmp_path):
     evals = read_rows(tmp_path / "eval.csv")
     assert [r["episode"] for r in evals] == ["0", "8", "16"]
     assert set(result) >= {"return", "success", "collisions"}
+
+
+def test_train_figures_chooses_which_figures_a_run_writes_and_redraw_writes_them_all(tmp_path):
+    from torchrl_damac.train.figures import redraw
+
+    tiny = [o for o in TINY if not o.startswith("train.episodes")] + ["train.episodes=8", "logger=none"]
+    for which, written in (("rollout", {"rollout.gif"}), ("none", set())):
+        run(to_run_config(compose_cfg(tiny + [f"train.figures={which}"])), tmp_path / which)
+        assert {p.name for p in (tmp_path / which).iterdir() if p.suffix in (".png", ".gif")} == written, which
+        assert (tmp_path / which / "train.csv").exists() and list((tmp_path / which / "trajectories").glob("*.npy"))
+    redraw(tmp_path / "none")
+    assert {p.name for p in (tmp_path / "none").iterdir() if p.suffix in (".png", ".gif")} == {
+        "reward_curve.png", "heatmaps.png", "rollout.gif"}
 
 
 def test_resume_equals_unbroken_run(tmp_path):

@@ -136,8 +136,9 @@ def run(cfg, run_dir) -> dict:
                 if lg is not None:
                     lg.experiment.finish()
     where = "" if cfg.train.num_seeds == 1 else f" (one seed<k>/ per seed; checkpoint.pt of all {cfg.train.num_seeds} here)"
-    print(f"run directory: {run_dir.resolve()}{where}\n  metrics: train.csv, eval.csv   curve: reward_curve.png   "
-          f"heatmaps: heatmaps.png   checkpoint: checkpoint.pt")
+    figures = {"all": "   curve: reward_curve.png   heatmaps: heatmaps.png   rollout.gif",
+               "rollout": "   rollout.gif", "none": ""}[cfg.train.figures]
+    print(f"run directory: {run_dir.resolve()}{where}\n  metrics: train.csv, eval.csv{figures}   checkpoint: checkpoint.pt")
     return result
 
 

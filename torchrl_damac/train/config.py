@@ -23,6 +23,8 @@ __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig"
            "run_schema"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
+#: train.figures: which figures a run writes at its end
+FIGURES = ("all", "rollout", "none")
 
 
 @dataclass
@@ -67,6 +69,9 @@ class TrainConfig:
     checkpoint_every: int = 500  # episodes between checkpoints (0: only at the end)
     checkpoint_buffer: bool = True  # save the replay buffer with the checkpoint (exact resume)
     heatmap_episodes: int = 8  # evaluation episodes whose positions make one heatmap
+    # figures written at the end: all (reward_curve.png, heatmaps.png, rollout.gif) | rollout (the GIF
+    # only: tiny sweeps whose figures are drawn across runs) | none; the CSVs and trajectories are always written
+    figures: str = "all"
     progress: bool = True  # tqdm progress bar
     threads: int = 1  # torch intra-op threads
     # seeds side by side in one process: seed, seed+1, ..., seed+num_seeds-1 as independent replicas, each
@@ -138,6 +143,8 @@ class RunConfig:
             bad("train.num_seeds", t.num_seeds, refusal)
         if t.steps_per_batch is not None and t.steps_per_batch < 1:
             bad("train.steps_per_batch", t.steps_per_batch, "must be >= 1 or null")
+        if t.figures not in FIGURES:
+            bad("train.figures", t.figures, " or ".join(FIGURES))
         for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):
             if getattr(t, key) < 0:
                 bad(f"train.{key}", getattr(t, key), "must be >= 0")

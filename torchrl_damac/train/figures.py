@@ -14,7 +14,8 @@ __all__ = ["redraw", "main"]
 
 
 def redraw(run_dir) -> Path:
-    """Rebuild the run's Trainer from ``config.yaml`` and ``checkpoint.pt`` and write its figures."""
+    """Rebuild the run's Trainer from ``config.yaml`` and ``checkpoint.pt`` and write all its figures
+    (whatever ``train.figures`` the run had)."""
     from omegaconf import OmegaConf
 
     from .app import to_run_config
@@ -25,7 +26,7 @@ def redraw(run_dir) -> Path:
         if not (run_dir / name).exists():
             raise FileNotFoundError(f"{run_dir} holds no {name}: not a finished or checkpointed run of damac-train")
     cfg = to_run_config(OmegaConf.load(run_dir / "config.yaml"))
-    cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, progress=False))
+    cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, progress=False, figures="all"))
     trainer = Trainer(cfg, run_dir)
     trainer.load_policy(run_dir / "checkpoint.pt")
     trainer.write_figures()

@@ -389,8 +389,12 @@ class Trainer:
 
     # ----------------------------------------------------------------- figures
     def write_figures(self) -> None:
-        """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy)."""
-        for record in self.records:
+        """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy), or
+        the subset ``train.figures`` names."""
+        which = self.cfg.train.figures
+        if which == "none":
+            return
+        for record in self.records if which == "all" else ():
             title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={record.seed}"
             plot_reward_curve(record.train_table.read(), record.eval_table.read(), record.run_dir / "reward_curve.png",
                               title)
