@@ -11,7 +11,9 @@ n^2 only in the small attention products), at batch 1024, one thread, through th
 interface as ``update_throughput.py --algorithms`` does. The exponent ``p`` is the least-squares slope
 of log(time) against log(n). The last column converts an update's time into the update cost of 10k
 episodes of 200 steps at the paper's schedule (4 updates per 100 env steps counted over the 8
-rollouts: 80k updates).
+rollouts: 80k updates). With ``--maac-dir DIR`` (a checkout of shariqiqbal2810/MAAC outside this
+repository, as for ``update_throughput.py``) each fleet size also times MAAC's reference update in a
+child process of the same run, beside our MAAC.
 """
 from __future__ import annotations
 
@@ -24,7 +26,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from update_throughput import algorithm_update, rate  # noqa: E402
+from update_throughput import algorithm_update, maac_reference_at, rate  # noqa: E402
 
 from torchrl_damac.envs import make_env  # noqa: E402
 from torchrl_damac.runtime import tune_cpu_runtime  # noqa: E402
@@ -58,6 +60,7 @@ def main(argv=None) -> None:
     parser.add_argument("--batches", type=int, nargs="+", default=[64, 1024], help="parallel envs for the env rows")
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--algorithms", nargs="+", default=["damac", "maac"])
+    parser.add_argument("--maac-dir", default=None, help="a checkout of MAAC's reference code to time beside ours")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     tune_cpu_runtime()
@@ -77,13 +80,19 @@ def main(argv=None) -> None:
             update = algorithm_update(name, n, obs_dim, 1024)
             update()
             ups[name].append(rate(update, args.seconds))
+    reference = [maac_reference_at(args.maac_dir, n, d, args.seconds, 1024)["ups"] for n, d in zip(args.agents, obs_dims)
+                 ] if args.maac_dir else []
+    compare = bool(reference) and "maac" in ups
     header = " | ".join([f"env steps/s (B={B})" for B in args.batches] + [f"{a} updates/s" for a in args.algorithms]
-                        + [f"{a}: hours of updates per 10k episodes" for a in args.algorithms])
+                        + [f"{a}: hours of updates per 10k episodes" for a in args.algorithms]
+                        + (["MAAC reference updates/s", "maac / reference"] if compare else []))
     print(f"| agents | obs dim | {header} |")
-    print("|---|---|" + "---|" * (len(args.batches) + 2 * len(args.algorithms)))
+    print("|---|---|" + "---|" * (len(args.batches) + 2 * len(args.algorithms) + 2 * compare))
     for k, n in enumerate(args.agents):
         cells = [f"{env_rates[B][k]:,.0f}" for B in args.batches] + [f"{ups[a][k]:.1f}" for a in args.algorithms]
         cells += [f"{PAPER_UPDATES_10K / ups[a][k] / 3600:.1f}" for a in args.algorithms]
+        if compare:
+            cells += [f"{reference[k]:.2f}", f"{ups['maac'][k] / reference[k]:.1f}x"]
         print(f"| {n} | {obs_dims[k]} | " + " | ".join(cells) + " |")
     print()
     for B in args.batches:

@@ -307,17 +307,18 @@ def update_flops(update) -> int:
     return counter.get_total_flops()
 
 
-def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
-    """updates/s of MAAC's reference code per agent count, each size in a fresh child process."""
+def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch_size: int) -> dict:
+    """``{"ups", "flops"}`` of MAAC's reference update with ``n`` agents, in a fresh child process."""
     harness = os.path.join(os.path.dirname(os.path.abspath(__file__)), "maac_reference_harness.py")
-    out = {}
-    for _, n, obs_dim in SIZES:
-        cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
-               "--batch-size", str(batch_size), "--seconds", str(seconds)]
-        line = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
-        result = json.loads(line)
-        out[n] = {"ups": result["updates_per_s"], "flops": result["flops_per_update"]}
-    return out
+    cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
+           "--batch-size", str(batch_size), "--seconds", str(seconds)]
+    result = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+    return {"ups": result["updates_per_s"], "flops": result["flops_per_update"]}
+
+
+def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
+    """:func:`maac_reference_at` per agent count of ``SIZES``."""
+    return {n: maac_reference_at(maac_dir, n, obs_dim, seconds, batch_size) for _, n, obs_dim in SIZES}
 
 
 def main_algorithms(args) -> None:
