@@ -4,7 +4,7 @@
 # run side by side, one torch thread each, so their wall times are comparable; seeds run in turn.
 # On a CPU without bfloat16 GEMMs, bf16's GEMMs go through float32 with bfloat16's numbers
 # (torchrl_damac/modules/bf16_gemm.py), so this measures bfloat16's arithmetic, not that CPU's speed.
-# Results: $OUT/quick_<precision>_seed<s>/ (default OUT=benchmarks/results/bf16_learning).
+# Results: $OUT/bottleneck-quick-<precision>_beta2.0_seed<s>/ (the names benchmarks/learning_report.py reads) (default OUT=benchmarks/results/bf16_learning).
 # Restartable like the other sweeps (benchmarks/run_or_resume.sh).
 # Then: python benchmarks/learning_report.py "$OUT" --out "$OUT/report"
 set -euo pipefail
@@ -15,7 +15,7 @@ OUT="${OUT:-benchmarks/results/bf16_learning}"
 mkdir -p "$OUT"
 for seed in ${SEEDS:-0 1 2}; do
   for precision in fp32 bf16; do
-    run_or_resume "$OUT/quick_${precision}_seed${seed}" "$EPISODES" method=damac_quick algo.precision=$precision \
+    run_or_resume "$OUT/bottleneck-quick-${precision}_beta2.0_seed${seed}" "$EPISODES" method=damac_quick algo.precision=$precision \
       seed=$seed train.threads=1 train.checkpoint_every=200 train.progress=false logger=none
   done
   wait

@@ -53,7 +53,7 @@ import torch
 from tensordict import TensorDict
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_flatten
-from torch.utils.flop_counter import FlopCounterMode, flop_registry
+from torch.utils.flop_counter import flop_registry
 from torchrl.objectives import SoftUpdate
 
 from torchrl_damac.modules import make_actor, make_critic
@@ -302,9 +302,10 @@ def measure_algorithms(seconds: float, batch_size: int, device="cpu") -> list[di
 
 def update_flops(update) -> int:
     """FLOPs of one call of ``update`` (``torch.utils.flop_counter``'s formulas, forward and backward)."""
-    with FlopCounterMode(display=False) as counter:
+    counter = OpCost()
+    with counter:
         update()
-    return counter.get_total_flops()
+    return sum(flops for flops, _ in counter.ops)
 
 
 def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch_size: int) -> dict:
