@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MultiAgentMLP
 
-from torchrl_damac.modules.bf16_gemm import bf16_gemms
+from .bf16_gemm import bf16_gemms
 
 __all__ = ["BatchedMultiAgentMLP", "agent_major_mlp", "split_replicas"]
 

@@ -154,6 +154,7 @@ class CounterfactualCritic(nn.Module):
             return self._forward_one(observation, action)
 
     def _forward_one(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """:meth:`_forward_factorised` for one replica (the parameters' n rows)."""
         *batch, n, obs_dim = observation.shape
         n_actions, joint = self.n_actions, n * obs_dim
         layers = self.mlp.agent_layers()  # in the compute dtype

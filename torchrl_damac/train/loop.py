@@ -392,9 +392,14 @@ class Trainer:
         """The reward curve, the early / middle / late heatmaps and ``rollout.gif`` (the current policy), or
         the subset ``train.figures`` names."""
         which = self.cfg.train.figures
-        if which == "none":
-            return
-        for record in self.records if which == "all" else ():
+        if which == "all":
+            self._write_curves_and_heatmaps()
+        if which in ("all", "rollout"):
+            self.write_rollout_gif()
+
+    def _write_curves_and_heatmaps(self) -> None:
+        """Per replica: ``reward_curve.png`` and ``heatmaps.png`` (first, middle and last evaluation)."""
+        for record in self.records:
             title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={record.seed}"
             plot_reward_curve(record.train_table.read(), record.eval_table.read(), record.run_dir / "reward_curve.png",
                               title)
@@ -406,7 +411,6 @@ class Trainer:
                 labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
                 plot_heatmaps(self.scenario, [np.load(files[k]) for _, k in stages], labels,
                               record.run_dir / "heatmaps.png", note=note)
-        self.write_rollout_gif()
 
     @torch.no_grad()
     def write_rollout_gif(self, path=None, frames: int = 100) -> Path:
