@@ -341,10 +341,10 @@ def main_algorithms(args) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         ref = reference.get(r["agents"]) if r["algorithm"] == "maac" else None
-        rate_ = r["flops"] * r["ups"]
-        share = f"{rate_ / ceiling:.0%}" if ceiling else ""
+        flop_rate = r["flops"] * r["ups"]  # FLOP/s
+        share = f"{flop_rate / ceiling:.0%}" if ceiling else ""
         cells = [r["algorithm"], r["scenario"], r["agents"], f"{r['ups']:.1f}", f"{1e3 / r['ups']:.1f}",
-                 f"{r['flops'] / 1e6:.0f}", f"{rate_ / 1e9:.1f}", share]
+                 f"{r['flops'] / 1e6:.0f}", f"{flop_rate / 1e9:.1f}", share]
         if ref:
             bound = f"{ceiling / r['flops'] / ref['ups']:.1f}x" if ceiling else ""
             cells += [f"{ref['ups']:.1f}", f"{ref['flops'] / 1e6:.0f}", f"{ref['flops'] * ref['ups'] / 1e9:.1f}",
