@@ -18,13 +18,15 @@ def inputs(B=7, seed=0):
     return torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g)
 
 
-def plain_attention_critic(critic: AttentionCritic, obs, act):
-    """MAAC's critic written out agent by agent and pair by pair with python loops and ``@``."""
+def plain_attention_critic(critic: AttentionCritic, obs, act, state_action=None):
+    """MAAC's critic written out agent by agent and pair by pair with python loops and ``@``; with
+    ``state_action`` ``[B, N, O + A]`` that is the encoders' input instead of ``[obs | one_hot(act)]``."""
     leaky = torch.nn.functional.leaky_relu
     B = obs.shape[0]
     d = H // HEADS
-    one_hot = torch.nn.functional.one_hot(act, A).float()
-    enc = [leaky(torch.cat((obs[:, j], one_hot[:, j]), -1) @ critic.state_action_encoder.weight[j]
+    if state_action is None:
+        state_action = torch.cat((obs, torch.nn.functional.one_hot(act, A).float()), -1)
+    enc = [leaky(state_action[:, j] @ critic.state_action_encoder.weight[j]
                  + critic.state_action_encoder.bias[j]) for j in range(N)]
     own = [leaky(obs[:, i] @ critic.state_encoder.weight[i] + critic.state_encoder.bias[i]) for i in range(N)]
     values = torch.zeros(B, N, A)
@@ -101,20 +103,11 @@ def test_input_norm_is_batchnorm_in_train_mode():
     obs, act = inputs(B=64)
     values, _ = critic(obs, act)
     bn = torch.nn.BatchNorm1d(N * O, affine=False).train()
-    plain = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
-    plain.load_state_dict(critic.state_dict())
     sa = torch.cat((obs, torch.nn.functional.one_hot(act, A).float()), -1)
     bn_sa = torch.nn.BatchNorm1d(N * (O + A), affine=False).train()
     normed_sa = bn_sa(sa.reshape(64, -1)).reshape(64, N, O + A)
     normed_obs = bn(obs.reshape(64, -1)).reshape(64, N, O)
-    # the plain critic on pre-normalised inputs: pass the normalised observation and patch the one-hot part
-    enc = torch.nn.functional.leaky_relu(plain.state_action_encoder(normed_sa))
-    own = torch.nn.functional.leaky_relu(plain.state_encoder(normed_obs))
-    q, k = plain._split_heads(plain.query(own)), plain._split_heads(plain.key(enc))
-    v = plain._split_heads(torch.nn.functional.leaky_relu(plain.value(enc)))
-    lg = (q @ k.transpose(-1, -2) / math.sqrt(H // HEADS)).masked_fill(torch.eye(N, dtype=torch.bool), -math.inf)
-    x = (torch.softmax(lg, -1) @ v).transpose(-3, -2).reshape(64, N, H)
-    want = plain.head_out(torch.nn.functional.leaky_relu(plain.head_hidden(torch.cat((own, x), -1))))
+    want, _ = plain_attention_critic(critic, normed_obs, act, state_action=normed_sa)
     torch.testing.assert_close(values, want, rtol=1e-4, atol=1e-5)
 
 

@@ -14,7 +14,13 @@ the value of every own action, as :class:`~torchrl_damac.modules.CounterfactualC
 critic drops into :class:`~torchrl_damac.DAMACLoss` unchanged. The encoders ``f_j``, ``g_i`` and the
 heads' input ``h_i`` have one parameter set per agent; ``W_q``, ``W_k``, ``W_v`` are shared by all
 agents, as in MAAC. Everything is batched over agents (``bmm`` over an agent dimension) and over the
-pairs (one ``[B, heads, n, n]`` logit tensor with the diagonal masked): there is no loop over agents.
+pairs (one ``[n, n, heads, B]`` logit tensor with the diagonal masked): there is no loop over agents.
+
+Every layer computes in the *feature-major* layout ``[n, features, B]`` (agent, feature, sample; the
+layout of :class:`~torchrl_damac.modules.BatchedMultiAgentMLP`), so the GEMMs read and write contiguous
+blocks and the attention's per-(sample, head) dot products over ``d`` and sums over ``j`` are
+elementwise products with the batch innermost, which vectorise; batched ``[n, d] x [d, n]`` matrix
+products per sample and head would cost a BLAS call each, which at MAAC's sizes is mostly overhead.
 
 MAAC details, each an option:
 
@@ -41,72 +47,74 @@ __all__ = ["AttentionCritic", "make_attention_critic"]
 _BN_EPS = 1e-5  # torch.nn.BatchNorm1d's default
 
 
-def _standardise(x: torch.Tensor, replicas: int = 1) -> torch.Tensor:
-    """Batch standardisation over every dimension but the last two (``[*B, n, f]``): BatchNorm1d(affine=False)
-    in train mode, per agent and feature (and per replica: the statistics of each replica-major block)."""
-    if replicas > 1:
-        blocks = split_replicas(x.reshape(-1, *x.shape[-2:]), replicas)  # [R, M/R, n, f]
-        mean = blocks.mean(1, keepdim=True)
-        var = blocks.var(1, keepdim=True, correction=0)
-        return ((blocks - mean) / torch.sqrt(var + _BN_EPS)).reshape(x.shape)
-    dims = tuple(range(x.ndim - 2))
-    mean = x.mean(dims, keepdim=True)
-    var = x.var(dims, keepdim=True, correction=0)
-    return (x - mean) / torch.sqrt(var + _BN_EPS)
+def _feature_major(x: torch.Tensor, replicas: int) -> torch.Tensor:
+    """``[*B, n, f]`` whose flattened batch is R replica-major blocks -> ``[R*n, f, M/R]``: row ``r*n + i`` holds
+    replica r's agent i, features by samples (the layout every layer of the critic computes in)."""
+    n, f = x.shape[-2:]
+    blocks = split_replicas(x.reshape(-1, n, f), replicas)  # [R, M/R, n, f]
+    return blocks.permute(0, 2, 3, 1).reshape(replicas * n, f, -1)
+
+
+def _standardise(h: torch.Tensor) -> torch.Tensor:
+    """BatchNorm1d(affine=False) in train mode on ``h`` ``[R*n, f, b]``: ``(h - mean_b h) / sqrt(var_b h + 1e-5)``
+    per replica, agent and feature, over that replica's samples."""
+    mean = h.mean(-1, keepdim=True)
+    var = h.var(-1, keepdim=True, correction=0)
+    return (h - mean) / torch.sqrt(var + _BN_EPS)
+
+
+def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int) -> torch.Tensor:
+    """A layer shared by the agents (``nn.Linear`` or :class:`_ReplicaLinear`) on ``h`` ``[R*n, in, b]`` ->
+    ``[R*n, out, b]``: one ``bmm`` whose batch broadcasts each replica's weight over its n agents."""
+    R, n = replicas, n_agents
+    out_features, in_features = layer.weight.shape[0] // R, layer.weight.shape[1]
+    weight = layer.weight.view(R, 1, out_features, in_features).expand(R, n, out_features, in_features)
+    weight = weight.reshape(R * n, out_features, in_features)  # a view when R = 1
+    if layer.bias is None:
+        return torch.bmm(weight, h)
+    bias = layer.bias.view(R, 1, out_features, 1).expand(R, n, out_features, 1).reshape(R * n, out_features, 1)
+    return torch.baddbmm(bias, weight, h)
 
 
 class _AgentLinear(nn.Module):
-    """``n`` independent linear layers applied at once: ``[*B, n, in] -> [*B, n, out]`` (one ``bmm``).
+    """``n`` independent linear layers applied at once (one ``baddbmm``), in the feature-major layout.
 
-    With ``replicas=R`` the parameters have ``R*n`` rows (replica r's agent i in row ``r*n + i``) and the
-    flattened batch is R replica-major blocks, block r going through replica r's rows only."""
+    ``weight`` ``[R*n, in, out]`` and ``bias`` ``[R*n, out]``: replica r's agent i in row ``r*n + i``
+    (``R = replicas``), each row initialised as ``nn.Linear`` would be."""
 
     def __init__(self, n_agents: int, in_features: int, out_features: int, device=None, replicas: int = 1):
         super().__init__()
-        self.replicas = replicas
         self.weight = nn.Parameter(torch.empty(replicas * n_agents, in_features, out_features, device=device))
         self.bias = nn.Parameter(torch.empty(replicas * n_agents, out_features, device=device))
         bound = 1.0 / math.sqrt(in_features)  # nn.Linear's default initialisation, per agent
         nn.init.uniform_(self.weight, -bound, bound)
         nn.init.uniform_(self.bias, -bound, bound)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        *batch, n, f = x.shape
-        if self.replicas > 1:
-            R = self.replicas
-            blocks = split_replicas(x.reshape(-1, n, f), R)  # [R, M/R, n, in]
-            flat = blocks.transpose(1, 2).reshape(R * n, -1, f)  # [R*n, M/R, in]
-            out = torch.baddbmm(self.bias.unsqueeze(1), flat, self.weight)  # [R*n, M/R, out]
-            return out.view(R, n, -1, out.shape[-1]).transpose(1, 2).reshape(*batch, n, -1)
-        flat = x.reshape(-1, n, f).transpose(0, 1)  # [n, B, in]
-        out = torch.baddbmm(self.bias.unsqueeze(1), flat, self.weight)  # [n, B, out]
-        return out.transpose(0, 1).reshape(*batch, n, -1)
+    def forward(self, h: torch.Tensor, h2: torch.Tensor | None = None) -> torch.Tensor:
+        """``h`` ``[R*n, in, b]`` -> ``[R*n, out, b]`` (row ``r*n + i`` through replica r's agent i's layer).
+
+        With ``h2`` ``[R*n, in2, b]`` the layer's input is ``[h | h2]`` (``in + in2`` features) without
+        concatenating it: the weight's first ``in`` rows act on ``h``, the rest on ``h2``."""
+        weight = self.weight.transpose(1, 2)  # [R*n, out, in]
+        if h2 is None:
+            return torch.baddbmm(self.bias.unsqueeze(-1), weight, h)
+        split = h.shape[1]
+        out = torch.baddbmm(self.bias.unsqueeze(-1), weight[:, :, :split], h)
+        return torch.baddbmm(out, weight[:, :, split:], h2)
 
 
 class _ReplicaLinear(nn.Module):
     """R independent ``nn.Linear(in, out)`` side by side, for the layers MAAC shares between agents.
 
     ``weight`` is ``[R*out, in]`` (replica r's ``nn.Linear.weight`` in rows ``[r*out, (r+1)*out)``, so the
-    first dimension is replica-major like every replicated parameter) and ``bias`` ``[R*out]``; the input's
-    flattened batch is R replica-major blocks: ``[*B, n, in] -> [*B, n, out]``."""
+    first dimension is replica-major like every replicated parameter) and ``bias`` ``[R*out]``: parameters
+    only, applied by :func:`_shared_feature_major` as an ``nn.Linear`` of the unreplicated critic is."""
 
     def __init__(self, in_features: int, out_features: int, bias: bool, device, replicas: int):
         super().__init__()
-        self.replicas, self.out_features = replicas, out_features
         layers = [nn.Linear(in_features, out_features, bias=bias, device=device) for _ in range(replicas)]
         self.weight = nn.Parameter(torch.cat([layer.weight.detach() for layer in layers]))
         self.bias = nn.Parameter(torch.cat([layer.bias.detach() for layer in layers])) if bias else None
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        *batch, n, f = x.shape
-        R, out = self.replicas, self.out_features
-        blocks = split_replicas(x.reshape(-1, f), R)  # [R, M/R*n, in]: a block's rows stay in its replica
-        weight = self.weight.view(R, out, f).transpose(1, 2)  # [R, in, out]
-        if self.bias is None:
-            y = torch.bmm(blocks, weight)
-        else:
-            y = torch.baddbmm(self.bias.view(R, 1, out), blocks, weight)
-        return y.reshape(*batch, n, out)
 
 
 class AttentionCritic(nn.Module):
@@ -169,34 +177,36 @@ class AttentionCritic(nn.Module):
         self.head_hidden = _AgentLinear(n, 2 * hidden, hidden, dev, R)  # h_i, first layer
         self.head_out = _AgentLinear(n, hidden, n_actions, dev, R)  # h_i, output
 
-    def _split_heads(self, x: torch.Tensor) -> torch.Tensor:
-        """``[*B, n, heads * d] -> [*B, heads, n, d]``."""
-        *batch, n, _ = x.shape
-        return x.reshape(*batch, n, self.heads, self.head_dim).transpose(-3, -2)
-
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        n, A = self.n_agents, self.n_actions
+        n, A, R = self.n_agents, self.n_actions, self.replicas
         if observation.shape[-2:] != (n, self.obs_dim):
             raise ValueError(f"observation must have shape [*B, {n}, {self.obs_dim}] (n_agents, obs_dim), "
                              f"got {list(observation.shape)}")
         if tuple(action.shape) != tuple(observation.shape[:-1]):
             raise ValueError(f"action must have shape {list(observation.shape[:-1])} (batch, n_agents), "
                              f"got {list(action.shape)}")
+        *batch, _, _ = observation.shape
         state_action = torch.cat((observation, F.one_hot(action.long(), A).to(observation.dtype)), -1)
-        state = observation
+        state_action, state = _feature_major(state_action, R), _feature_major(observation, R)  # [R*n, f, b]
         if self.input_norm:
-            state_action, state = _standardise(state_action, self.replicas), _standardise(state, self.replicas)
-        encoded = F.leaky_relu(self.state_action_encoder(state_action))  # e_j, [*B, n, H]
-        own = F.leaky_relu(self.state_encoder(state))  # s_i, [*B, n, H]
-        queries = self._split_heads(self.query(own))  # [*B, heads, n, d]
-        keys = self._split_heads(self.key(encoded))  # [*B, heads, n, d]
-        values = self._split_heads(F.leaky_relu(self.value(encoded)))  # [*B, heads, n, d]
-        logits = queries @ keys.transpose(-1, -2) / math.sqrt(self.head_dim)  # [*B, heads, n(i), n(j)]
-        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device)  # not a buffer: losses optimise all tensors
-        weights = torch.softmax(logits.masked_fill(self_mask, float("-inf")), -1)  # j != i only
-        attended = (weights @ values).transpose(-3, -2).reshape(*own.shape)  # x_i, heads concatenated, [*B, n, H]
-        hidden = F.leaky_relu(self.head_hidden(torch.cat((own, attended), -1)))
-        return self.head_out(hidden), logits.masked_fill(self_mask, 0.0).transpose(-3, -2)  # [*B, n, heads, n]
+            state_action, state = _standardise(state_action), _standardise(state)
+        encoded = F.leaky_relu_(self.state_action_encoder(state_action))  # e_j, [R*n, H, b]
+        own = F.leaky_relu_(self.state_encoder(state))  # s_i, [R*n, H, b]
+        shape = (R, n, self.heads, self.head_dim, -1)  # [R, n, heads, d, b]
+        queries = _shared_feature_major(self.query, own, R, n).view(shape)
+        keys = _shared_feature_major(self.key, encoded, R, n).view(shape)
+        values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n)).view(shape)
+        # the per-(sample, head) products as broadcast products over [R, n(i), n(j), heads, d, b]: with the
+        # batch innermost they vectorise, where a bmm per sample and head is mostly call overhead at n <= 6
+        logits = (queries.unsqueeze(2) * keys.unsqueeze(1)).sum(4).div_(math.sqrt(self.head_dim))  # [R, i, j, heads, b]
+        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)  # not a buffer: losses optimise all tensors
+        weights = torch.softmax(logits.masked_fill(self_mask, float("-inf")), 2)  # over j != i
+        attended = (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2).view(R * n, -1, own.shape[-1])  # x_i, [R*n, H, b]
+        hidden = F.leaky_relu_(self.head_hidden(own, attended))
+        q_values = self.head_out(hidden)  # [R*n, A, b]
+        q_values = q_values.view(R, n, A, -1).permute(0, 3, 1, 2).reshape(*batch, n, A)
+        logits = logits.masked_fill(self_mask, 0.0).permute(0, 4, 1, 3, 2).reshape(*batch, n, self.heads, n)
+        return q_values, logits
 
 
 def make_attention_critic(
