@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from torchrl_damac.modules import AttentionCritic
+from torchrl_damac.modules import attention_critic as attention_module
 
 N, O, A, H, HEADS = 4, 6, 5, 16, 4
 
@@ -49,7 +50,15 @@ def plain_attention_critic(critic: AttentionCritic, obs, act, state_action=None)
     return values, logits
 
 
-def test_matches_the_plain_recomputation():
+@pytest.fixture(params=["broadcast", "bmm"])
+def attention_path(request, monkeypatch):
+    """Run a test through both of ``_attend``'s computations (broadcast products, batched matrix products)."""
+    if request.param == "bmm":
+        monkeypatch.setattr(attention_module, "_BROADCAST_MAX_ELEMENTS", 0)
+    return request.param
+
+
+def test_matches_the_plain_recomputation(attention_path):
     torch.manual_seed(0)
     critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
     obs, act = inputs()
@@ -84,7 +93,7 @@ def _permuted(critic: AttentionCritic, perm: torch.Tensor) -> AttentionCritic:
 
 
 @pytest.mark.parametrize("perm", [[0, 2, 3, 1], [3, 1, 2, 0], [1, 0, 3, 2]])
-def test_equivariant_to_permuting_agents(perm):
+def test_equivariant_to_permuting_agents(perm, attention_path):
     """Relabelling agents (inputs with their parameter sets) relabels the outputs; in particular an
     agent's values do not depend on the order of the others."""
     torch.manual_seed(2)
@@ -97,7 +106,7 @@ def test_equivariant_to_permuting_agents(perm):
     torch.testing.assert_close(p_logits, logits[:, perm][..., perm], rtol=1e-5, atol=1e-6)
 
 
-def test_input_norm_is_batchnorm_in_train_mode():
+def test_input_norm_is_batchnorm_in_train_mode(attention_path):
     torch.manual_seed(3)
     critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS, input_norm=True)
     obs, act = inputs(B=64)
@@ -109,6 +118,31 @@ def test_input_norm_is_batchnorm_in_train_mode():
     normed_obs = bn(obs.reshape(64, -1)).reshape(64, N, O)
     want, _ = plain_attention_critic(critic, normed_obs, act, state_action=normed_sa)
     torch.testing.assert_close(values, want, rtol=1e-4, atol=1e-5)
+
+
+def test_replicas_are_independent_critics(attention_path):
+    """A critic with R = 2 replicas computes, on each replica-major half of the batch, what a single
+    critic holding that replica's parameters computes (BatchNorm statistics per replica included)."""
+    torch.manual_seed(4)
+    R, n = 2, N
+    twin = AttentionCritic(n, O, A, num_cells=H, heads=HEADS, input_norm=True, replicas=R)
+    obs, act = inputs(B=2 * 9, seed=5)
+    values, logits = twin(obs, act)
+    for r in range(R):
+        single = AttentionCritic(n, O, A, num_cells=H, heads=HEADS, input_norm=True)
+        with torch.no_grad():
+            for name in ("state_action_encoder", "state_encoder", "head_hidden", "head_out"):
+                for p in ("weight", "bias"):
+                    getattr(getattr(single, name), p).copy_(getattr(getattr(twin, name), p)[r * n:(r + 1) * n])
+            for name in ("query", "key", "value"):
+                rows = slice(r * H, (r + 1) * H)
+                getattr(single, name).weight.copy_(getattr(twin, name).weight[rows])
+                if getattr(single, name).bias is not None:
+                    getattr(single, name).bias.copy_(getattr(twin, name).bias[rows])
+        half = slice(r * 9, (r + 1) * 9)
+        want_values, want_logits = single(obs[half], act[half])
+        torch.testing.assert_close(values[half], want_values, rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(logits[half], want_logits, rtol=1e-5, atol=1e-6)
 
 
 def test_bad_arguments_are_named():

@@ -18,9 +18,8 @@ pairs (one ``[n, n, heads, B]`` logit tensor with the diagonal masked): there is
 
 Every layer computes in the *feature-major* layout ``[n, features, B]`` (agent, feature, sample; the
 layout of :class:`~torchrl_damac.modules.BatchedMultiAgentMLP`), so the GEMMs read and write contiguous
-blocks and the attention's per-(sample, head) dot products over ``d`` and sums over ``j`` are
-elementwise products with the batch innermost, which vectorise; batched ``[n, d] x [d, n]`` matrix
-products per sample and head would cost a BLAS call each, which at MAAC's sizes is mostly overhead.
+blocks; with few agents the attention's per-(sample, head) dot products are elementwise products with
+the batch innermost (see :func:`_attend`).
 
 MAAC details, each an option:
 
@@ -74,6 +73,46 @@ def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_ag
         return torch.bmm(weight, h)
     bias = layer.bias.view(R, 1, out_features, 1).expand(R, n, out_features, 1).reshape(R * n, out_features, 1)
     return torch.baddbmm(bias, weight, h)
+
+
+#: largest ``[R, n, n, heads, d, b]`` product (elements) :func:`_attend` forms by broadcasting; beyond it,
+#: batched matrix products. Measured on one CPU thread at b = 1024 and 128 features (4 heads): the broadcast
+#: update's attention costs half the bmm's with 6 agents and more than it with 8
+#: (``benchmarks/fleet_scaling.py``); the products are about 19 MB at 6 agents.
+_BROADCAST_MAX_ELEMENTS = 6 * 6 * 128 * 1024
+
+
+def _attend(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Attention over the other agents, per replica, sample and head.
+
+    Args:
+        queries, keys, values: ``[R, n, heads, d, b]`` (feature-major: replica, agent, head, feature, sample).
+
+    Returns:
+        ``attended`` ``[R, n, heads, d, b]``, ``sum_{j != i} softmax_j(logits[:, i, j]) values[:, j]``, and
+        ``logits`` ``[R, n(i), n(j), heads, b]``, ``q_i . k_j / sqrt(d)`` (the diagonal included).
+
+    With few agents the dot products over ``d`` and the sums over ``j`` are broadcast elementwise
+    products with the batch innermost, which vectorise: a ``[n, d] x [d, n]`` matrix product per sample
+    and head is then mostly the cost of a BLAS call. With many agents the broadcast products' memory
+    grows as n^2 and those matrix products win (see ``_BROADCAST_MAX_ELEMENTS``).
+    """
+    R, n, heads, d, b = queries.shape
+    scale = 1.0 / math.sqrt(d)
+    if R * n * n * heads * d * b <= _BROADCAST_MAX_ELEMENTS:
+        logits = (queries.unsqueeze(2) * keys.unsqueeze(1)).sum(4).mul_(scale)  # [R, i, j, heads, b]
+        mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)
+        weights = torch.softmax(logits.masked_fill(mask, float("-inf")), 2)  # over j != i
+        return (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2), logits
+    # [R*b*heads, n, d] and [R*b*heads, d, n]: one small matrix per replica, sample and head
+    q = queries.permute(0, 4, 2, 1, 3).reshape(-1, n, d)
+    k = keys.permute(0, 4, 2, 3, 1).reshape(-1, d, n)
+    v = values.permute(0, 4, 2, 1, 3).reshape(-1, n, d)
+    logits = torch.bmm(q, k).mul_(scale)  # [R*b*heads, i, j]
+    mask = torch.eye(n, dtype=torch.bool, device=logits.device)
+    attended = torch.bmm(torch.softmax(logits.masked_fill(mask, float("-inf")), -1), v)  # [R*b*heads, n, d]
+    attended = attended.view(R, b, heads, n, d).permute(0, 3, 2, 4, 1)
+    return attended, logits.view(R, b, heads, n, n).permute(0, 3, 4, 2, 1)
 
 
 class _AgentLinear(nn.Module):
@@ -196,15 +235,12 @@ class AttentionCritic(nn.Module):
         queries = _shared_feature_major(self.query, own, R, n).view(shape)
         keys = _shared_feature_major(self.key, encoded, R, n).view(shape)
         values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n)).view(shape)
-        # the per-(sample, head) products as broadcast products over [R, n(i), n(j), heads, d, b]: with the
-        # batch innermost they vectorise, where a bmm per sample and head is mostly call overhead at n <= 6
-        logits = (queries.unsqueeze(2) * keys.unsqueeze(1)).sum(4).div_(math.sqrt(self.head_dim))  # [R, i, j, heads, b]
-        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)  # not a buffer: losses optimise all tensors
-        weights = torch.softmax(logits.masked_fill(self_mask, float("-inf")), 2)  # over j != i
-        attended = (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2).view(R * n, -1, own.shape[-1])  # x_i, [R*n, H, b]
+        attended, logits = _attend(queries, keys, values)  # [R, n, heads, d, b], [R, i, j, heads, b]
+        attended = attended.reshape(R * n, -1, own.shape[-1])  # x_i, heads concatenated, [R*n, H, b]
         hidden = F.leaky_relu_(self.head_hidden(own, attended))
         q_values = self.head_out(hidden)  # [R*n, A, b]
         q_values = q_values.view(R, n, A, -1).permute(0, 3, 1, 2).reshape(*batch, n, A)
+        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)
         logits = logits.masked_fill(self_mask, 0.0).permute(0, 4, 1, 3, 2).reshape(*batch, n, self.heads, n)
         return q_values, logits
 
