@@ -79,8 +79,10 @@ def main(argv=None):
     # compare every run over the episodes all runs reached
     common = min(len(ep) for runs in groups.values() for _, (ep, *_rest) in runs)
     best_over_all = max(highest_reward(r[:common], args.window) for runs in groups.values() for _, (_, r, _, _) in runs)
+    first_episodes = next(iter(groups.values()))[0][1][0]
+    interval = f"{int(first_episodes[1] - first_episodes[0])} episodes" if len(first_episodes) > 1 else "run"
     lines = [
-        f"Evaluation: greedy, 8 fixed-seed episodes every 200 episodes; smoothing over {args.window} evaluations; "
+        f"Evaluation: greedy, 8 fixed-seed episodes every {interval}; smoothing over {args.window} evaluations; "
         f"compared up to episode {int(next(iter(groups.values()))[0][1][0][common - 1])}.",
         "",
         "| scenario | beta | seeds | highest reward (mean ± std) | episodes to 95% of own best (per seed) "

@@ -69,9 +69,13 @@ MUTANTS = {
     "maddpg: a soft sample, not straight-through one-hot": (
         (maddpg_module, "straight_through_gumbel", _soft_instead_of_straight_through),
         lambda mp: test_maddpg.test_actor_step_uses_own_sample_and_the_others_current_greedy_actions(mp)),
-    "attention: logits not scaled by 1/sqrt(d)": (
+    "attention (broadcast products): logits not scaled by 1/sqrt(d)": (
         (attention_module, "math", types.SimpleNamespace(sqrt=lambda x: 1.0)),
-        lambda mp: test_attention_critic.test_matches_the_plain_recomputation()),
+        lambda mp: test_attention_critic.test_matches_the_plain_recomputation("broadcast")),
+    "attention (batched matrix products): logits not scaled by 1/sqrt(d)": (
+        (attention_module, "math", types.SimpleNamespace(sqrt=lambda x: 1.0)),
+        lambda mp: (mp.setattr(attention_module, "_BROADCAST_MAX_ELEMENTS", 0),
+                    test_attention_critic.test_matches_the_plain_recomputation("bmm"))),
     "coma: truncation treated as termination": (
         (coma_module, "reward_and_flags", _flags_truncation_terminates),
         lambda mp: test_coma.test_td_lambda_target_matches_backward_loop()),

@@ -19,7 +19,7 @@ pairs (one ``[n, n, heads, B]`` logit tensor with the diagonal masked): there is
 Every layer computes in the *feature-major* layout ``[n, features, B]`` (agent, feature, sample; the
 layout of :class:`~torchrl_damac.modules.BatchedMultiAgentMLP`), so the GEMMs read and write contiguous
 blocks; with few agents the attention's per-(sample, head) dot products are elementwise products with
-the batch innermost (see :func:`_attend`).
+the batch innermost (see :func:`_attend_broadcast`), with many, small matrix products.
 
 MAAC details, each an option:
 
@@ -62,28 +62,36 @@ def _standardise(h: torch.Tensor) -> torch.Tensor:
     return (h - mean) / torch.sqrt(var + _BN_EPS)
 
 
-def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int) -> torch.Tensor:
-    """A layer shared by the agents (``nn.Linear`` or :class:`_ReplicaLinear`) on ``h`` ``[R*n, in, b]`` ->
-    ``[R*n, out, b]``: one ``bmm`` whose batch broadcasts each replica's weight over its n agents."""
+def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int,
+                          sample_major: bool = False) -> torch.Tensor:
+    """A layer shared by the agents (``nn.Linear`` or :class:`_ReplicaLinear`) on ``h`` ``[R*n, in, b]``: one
+    ``bmm`` whose batch broadcasts each replica's weight over its n agents. Returns ``[R*n, out, b]``, or
+    with ``sample_major`` the same numbers as a contiguous ``[R*n, b, out]`` (the transposed product)."""
     R, n = replicas, n_agents
     out_features, in_features = layer.weight.shape[0] // R, layer.weight.shape[1]
     weight = layer.weight.view(R, 1, out_features, in_features).expand(R, n, out_features, in_features)
     weight = weight.reshape(R * n, out_features, in_features)  # a view when R = 1
+    if sample_major:
+        left, right = h.transpose(1, 2), weight.transpose(1, 2)  # [R*n, b, in] @ [R*n, in, out]
+        bias_shape = (R, 1, 1, out_features)
+    else:
+        left, right = weight, h  # [R*n, out, in] @ [R*n, in, b]
+        bias_shape = (R, 1, out_features, 1)
     if layer.bias is None:
-        return torch.bmm(weight, h)
-    bias = layer.bias.view(R, 1, out_features, 1).expand(R, n, out_features, 1).reshape(R * n, out_features, 1)
-    return torch.baddbmm(bias, weight, h)
+        return torch.bmm(left, right)
+    bias = layer.bias.view(bias_shape).expand(R, n, *bias_shape[2:]).reshape(R * n, *bias_shape[2:])
+    return torch.baddbmm(bias, left, right)
 
 
-#: largest ``[R, n, n, heads, d, b]`` product (elements) :func:`_attend` forms by broadcasting; beyond it,
-#: batched matrix products. Measured on one CPU thread at b = 1024 and 128 features (4 heads): the broadcast
-#: update's attention costs half the bmm's with 6 agents and more than it with 8
-#: (``benchmarks/fleet_scaling.py``); the products are about 19 MB at 6 agents.
-_BROADCAST_MAX_ELEMENTS = 6 * 6 * 128 * 1024
+#: largest ``[R, n, n, heads, d, b]`` product (elements) the attention forms by broadcasting; beyond it,
+#: batched matrix products. MAAC's whole update on one CPU thread at b = 1024, 128 features, 4 heads
+#: (``python benchmarks/attention_paths.py``): broadcast 1.30x faster with 3 agents (4.7 MB products),
+#: 0.93x with 4, 0.90x with 6, 0.53x with 8.
+_BROADCAST_MAX_ELEMENTS = 3 * 3 * 128 * 1024
 
 
-def _attend(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Attention over the other agents, per replica, sample and head.
+def _attend_broadcast(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Attention over the other agents as broadcast elementwise products (few agents).
 
     Args:
         queries, keys, values: ``[R, n, heads, d, b]`` (feature-major: replica, agent, head, feature, sample).
@@ -92,27 +100,40 @@ def _attend(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> 
         ``attended`` ``[R, n, heads, d, b]``, ``sum_{j != i} softmax_j(logits[:, i, j]) values[:, j]``, and
         ``logits`` ``[R, n(i), n(j), heads, b]``, ``q_i . k_j / sqrt(d)`` (the diagonal included).
 
-    With few agents the dot products over ``d`` and the sums over ``j`` are broadcast elementwise
-    products with the batch innermost, which vectorise: a ``[n, d] x [d, n]`` matrix product per sample
-    and head is then mostly the cost of a BLAS call. With many agents the broadcast products' memory
-    grows as n^2 and those matrix products win (see ``_BROADCAST_MAX_ELEMENTS``).
+    With the batch innermost the dot products over ``d`` and the sums over ``j`` vectorise, where a
+    ``[n, d] x [d, n]`` matrix product per sample and head is mostly the cost of a BLAS call; the
+    products' memory grows as n^2 (see ``_BROADCAST_MAX_ELEMENTS``).
     """
-    R, n, heads, d, b = queries.shape
-    scale = 1.0 / math.sqrt(d)
-    if R * n * n * heads * d * b <= _BROADCAST_MAX_ELEMENTS:
-        logits = (queries.unsqueeze(2) * keys.unsqueeze(1)).sum(4).mul_(scale)  # [R, i, j, heads, b]
-        mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)
-        weights = torch.softmax(logits.masked_fill(mask, float("-inf")), 2)  # over j != i
-        return (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2), logits
-    # [R*b*heads, n, d] and [R*b*heads, d, n]: one small matrix per replica, sample and head
-    q = queries.permute(0, 4, 2, 1, 3).reshape(-1, n, d)
-    k = keys.permute(0, 4, 2, 3, 1).reshape(-1, d, n)
-    v = values.permute(0, 4, 2, 1, 3).reshape(-1, n, d)
-    logits = torch.bmm(q, k).mul_(scale)  # [R*b*heads, i, j]
+    n, d = queries.shape[1], queries.shape[3]
+    logits = (queries.unsqueeze(2) * keys.unsqueeze(1)).sum(4).mul_(1.0 / math.sqrt(d))  # [R, i, j, heads, b]
+    mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)
+    weights = torch.softmax(logits.masked_fill(mask, float("-inf")), 2)  # over j != i
+    return (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2), logits
+
+
+def _attend_bmm(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, heads: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Attention over the other agents as one small matrix product per replica, sample and head (many agents).
+
+    Args:
+        queries, keys, values: ``[R, n, b, heads * d]`` (sample-major: replica, agent, sample, feature).
+        heads: attention heads.
+
+    Returns:
+        ``attended`` ``[R, n, b, heads * d]`` and ``logits`` ``[R, b, heads, n(i), n(j)]`` (as
+        :func:`_attend_broadcast`'s, in another layout).
+    """
+    R, n, b, width = queries.shape
+    d = width // heads
+
+    def per_head(x):  # [R, n, b, heads * d] -> [R*b*heads, n, d], one copy with d contiguous
+        return x.view(R, n, b, heads, d).permute(0, 2, 3, 1, 4).reshape(-1, n, d)
+
+    q, k, v = per_head(queries), per_head(keys), per_head(values)
+    logits = torch.bmm(q, k.transpose(1, 2)).mul_(1.0 / math.sqrt(d))  # [R*b*heads, i, j]
     mask = torch.eye(n, dtype=torch.bool, device=logits.device)
     attended = torch.bmm(torch.softmax(logits.masked_fill(mask, float("-inf")), -1), v)  # [R*b*heads, n, d]
-    attended = attended.view(R, b, heads, n, d).permute(0, 3, 2, 4, 1)
-    return attended, logits.view(R, b, heads, n, n).permute(0, 3, 4, 2, 1)
+    attended = attended.view(R, b, heads, n, d).permute(0, 3, 1, 2, 4).reshape(R, n, b, width)
+    return attended, logits.view(R, b, heads, n, n)
 
 
 class _AgentLinear(nn.Module):
@@ -231,17 +252,28 @@ class AttentionCritic(nn.Module):
             state_action, state = _standardise(state_action), _standardise(state)
         encoded = F.leaky_relu_(self.state_action_encoder(state_action))  # e_j, [R*n, H, b]
         own = F.leaky_relu_(self.state_encoder(state))  # s_i, [R*n, H, b]
-        shape = (R, n, self.heads, self.head_dim, -1)  # [R, n, heads, d, b]
-        queries = _shared_feature_major(self.query, own, R, n).view(shape)
-        keys = _shared_feature_major(self.key, encoded, R, n).view(shape)
-        values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n)).view(shape)
-        attended, logits = _attend(queries, keys, values)  # [R, n, heads, d, b], [R, i, j, heads, b]
-        attended = attended.reshape(R * n, -1, own.shape[-1])  # x_i, heads concatenated, [R*n, H, b]
+        heads, d, b = self.heads, self.head_dim, own.shape[-1]
+        if R * n * n * heads * d * b <= _BROADCAST_MAX_ELEMENTS:
+            shape = (R, n, heads, d, b)
+            queries = _shared_feature_major(self.query, own, R, n).view(shape)
+            keys = _shared_feature_major(self.key, encoded, R, n).view(shape)
+            values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n)).view(shape)
+            attended, logits = _attend_broadcast(queries, keys, values)  # [R, n, heads, d, b], [R, i, j, heads, b]
+            attended = attended.view(R * n, -1, b)  # x_i, heads concatenated, [R*n, H, b]
+            logits = logits.permute(0, 4, 1, 3, 2)  # [R, b, i, heads, j]
+        else:  # the projections written sample-major ([R*n, b, H], the GEMM's transpose) for the small bmm's
+            shape = (R, n, b, heads * d)
+            queries = _shared_feature_major(self.query, own, R, n, sample_major=True).view(shape)
+            keys = _shared_feature_major(self.key, encoded, R, n, sample_major=True).view(shape)
+            values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n, sample_major=True)).view(shape)
+            attended, logits = _attend_bmm(queries, keys, values, heads)  # [R, n, b, H], [R, b, heads, i, j]
+            attended = attended.view(R * n, b, -1).transpose(1, 2)  # x_i as a [R*n, H, b] view
+            logits = logits.transpose(2, 3)  # [R, b, i, heads, j]
         hidden = F.leaky_relu_(self.head_hidden(own, attended))
         q_values = self.head_out(hidden)  # [R*n, A, b]
         q_values = q_values.view(R, n, A, -1).permute(0, 3, 1, 2).reshape(*batch, n, A)
-        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, n, 1, 1)
-        logits = logits.masked_fill(self_mask, 0.0).permute(0, 4, 1, 3, 2).reshape(*batch, n, self.heads, n)
+        self_mask = torch.eye(n, dtype=torch.bool, device=logits.device).view(n, 1, n)
+        logits = logits.masked_fill(self_mask, 0.0).reshape(*batch, n, heads, n)
         return q_values, logits
 
 
