@@ -14,7 +14,7 @@ the value of every own action, as :class:`~torchrl_damac.modules.CounterfactualC
 critic drops into :class:`~torchrl_damac.DAMACLoss` unchanged. The encoders ``f_j``, ``g_i`` and the
 heads' input ``h_i`` have one parameter set per agent; ``W_q``, ``W_k``, ``W_v`` are shared by all
 agents, as in MAAC. Everything is batched over agents (``bmm`` over an agent dimension) and over the
-pairs (one ``[n, n, heads, B]`` logit tensor with the diagonal masked): there is no loop over agents.
+pairs (one logit tensor over every pair, the diagonal masked): there is no loop over agents.
 
 Every layer computes in the *feature-major* layout ``[n, features, B]`` (agent, feature, sample; the
 layout of :class:`~torchrl_damac.modules.BatchedMultiAgentMLP`), so the GEMMs read and write contiguous
@@ -62,7 +62,7 @@ def _standardise(h: torch.Tensor) -> torch.Tensor:
     return (h - mean) / torch.sqrt(var + _BN_EPS)
 
 
-def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int,
+def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int,
                           sample_major: bool = False) -> torch.Tensor:
     """A layer shared by the agents (``nn.Linear`` or :class:`_ReplicaLinear`) on ``h`` ``[R*n, in, b]``: one
     ``bmm`` whose batch broadcasts each replica's weight over its n agents. Returns ``[R*n, out, b]``, or
@@ -85,8 +85,8 @@ def _shared_feature_major(layer: nn.Module, h: torch.Tensor, replicas: int, n_ag
 
 #: largest ``[R, n, n, heads, d, b]`` product (elements) the attention forms by broadcasting; beyond it,
 #: batched matrix products. MAAC's whole update on one CPU thread at b = 1024, 128 features, 4 heads
-#: (``python benchmarks/attention_paths.py``): broadcast 1.30x faster with 3 agents (4.7 MB products),
-#: 0.93x with 4, 0.90x with 6, 0.53x with 8.
+#: (``python benchmarks/attention_paths.py``, benchmarks/RESULTS.md): broadcast 1.22x as fast with 3 agents
+#: (4.7 MB products), 0.92x with 4, 0.85x with 6, 0.55x with 8.
 _BROADCAST_MAX_ELEMENTS = 3 * 3 * 128 * 1024
 
 
@@ -168,7 +168,7 @@ class _ReplicaLinear(nn.Module):
 
     ``weight`` is ``[R*out, in]`` (replica r's ``nn.Linear.weight`` in rows ``[r*out, (r+1)*out)``, so the
     first dimension is replica-major like every replicated parameter) and ``bias`` ``[R*out]``: parameters
-    only, applied by :func:`_shared_feature_major` as an ``nn.Linear`` of the unreplicated critic is."""
+    only, applied by :func:`_shared_linear` as an ``nn.Linear`` of the unreplicated critic is."""
 
     def __init__(self, in_features: int, out_features: int, bias: bool, device, replicas: int):
         super().__init__()
@@ -255,17 +255,17 @@ class AttentionCritic(nn.Module):
         heads, d, b = self.heads, self.head_dim, own.shape[-1]
         if R * n * n * heads * d * b <= _BROADCAST_MAX_ELEMENTS:
             shape = (R, n, heads, d, b)
-            queries = _shared_feature_major(self.query, own, R, n).view(shape)
-            keys = _shared_feature_major(self.key, encoded, R, n).view(shape)
-            values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n)).view(shape)
+            queries = _shared_linear(self.query, own, R, n).view(shape)
+            keys = _shared_linear(self.key, encoded, R, n).view(shape)
+            values = F.leaky_relu_(_shared_linear(self.value, encoded, R, n)).view(shape)
             attended, logits = _attend_broadcast(queries, keys, values)  # [R, n, heads, d, b], [R, i, j, heads, b]
             attended = attended.view(R * n, -1, b)  # x_i, heads concatenated, [R*n, H, b]
             logits = logits.permute(0, 4, 1, 3, 2)  # [R, b, i, heads, j]
         else:  # the projections written sample-major ([R*n, b, H], the GEMM's transpose) for the small bmm's
             shape = (R, n, b, heads * d)
-            queries = _shared_feature_major(self.query, own, R, n, sample_major=True).view(shape)
-            keys = _shared_feature_major(self.key, encoded, R, n, sample_major=True).view(shape)
-            values = F.leaky_relu_(_shared_feature_major(self.value, encoded, R, n, sample_major=True)).view(shape)
+            queries = _shared_linear(self.query, own, R, n, sample_major=True).view(shape)
+            keys = _shared_linear(self.key, encoded, R, n, sample_major=True).view(shape)
+            values = F.leaky_relu_(_shared_linear(self.value, encoded, R, n, sample_major=True)).view(shape)
             attended, logits = _attend_bmm(queries, keys, values, heads)  # [R, n, b, H], [R, b, heads, i, j]
             attended = attended.view(R * n, b, -1).transpose(1, 2)  # x_i as a [R*n, H, b] view
             logits = logits.transpose(2, 3)  # [R, b, i, heads, j]
