@@ -80,7 +80,9 @@ def main(argv=None):
     common = min(len(ep) for runs in groups.values() for _, (ep, *_rest) in runs)
     best_over_all = max(highest_reward(r[:common], args.window) for runs in groups.values() for _, (_, r, _, _) in runs)
     first_episodes = next(iter(groups.values()))[0][1][0]
-    interval = f"{int(first_episodes[1] - first_episodes[0])} episodes" if len(first_episodes) > 1 else "run"
+    # evaluations fall on the first whole batch of rollouts past each multiple of the interval (0, 104, 200, ...)
+    span = (first_episodes[-1] - first_episodes[0]) / max(len(first_episodes) - 1, 1)
+    interval = f"{span:.0f} episodes (on average)" if len(first_episodes) > 1 else "run"
     lines = [
         f"Evaluation: greedy, 8 fixed-seed episodes every {interval}; smoothing over {args.window} evaluations; "
         f"compared up to episode {int(next(iter(groups.values()))[0][1][0][common - 1])}.",
