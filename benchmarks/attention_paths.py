@@ -50,7 +50,7 @@ def main(argv=None) -> None:
                 out.append(rate(update, args.seconds, warmup=1))
         attention_critic._BROADCAST_MAX_ELEMENTS = default
         ratios = [a / b for a, b in zip(broadcast, bmm)]
-        chosen = "broadcast" if n * n * 128 * 1024 <= default else "bmm"
+        chosen = "broadcast" if attention_critic._attends_by_broadcast(1, n, 128, 1024) else "bmm"
         print(f"| {n} | {statistics.median(broadcast):.2f} | {statistics.median(bmm):.2f} "
               f"| {statistics.median(ratios):.2f}x ({min(ratios):.2f}-{max(ratios):.2f}) | {chosen} |")
 

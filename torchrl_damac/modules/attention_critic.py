@@ -63,7 +63,7 @@ def _standardise(h: torch.Tensor) -> torch.Tensor:
 
 
 def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int,
-                          sample_major: bool = False) -> torch.Tensor:
+                   sample_major: bool = False) -> torch.Tensor:
     """A layer shared by the agents (``nn.Linear`` or :class:`_ReplicaLinear`) on ``h`` ``[R*n, in, b]``: one
     ``bmm`` whose batch broadcasts each replica's weight over its n agents. Returns ``[R*n, out, b]``, or
     with ``sample_major`` the same numbers as a contiguous ``[R*n, b, out]`` (the transposed product)."""
@@ -88,6 +88,12 @@ def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: i
 #: (``python benchmarks/attention_paths.py``, benchmarks/RESULTS.md): broadcast 1.22x as fast with 3 agents
 #: (4.7 MB products), 0.92x with 4, 0.85x with 6, 0.55x with 8.
 _BROADCAST_MAX_ELEMENTS = 3 * 3 * 128 * 1024
+
+
+def _attends_by_broadcast(replicas: int, n_agents: int, width: int, batch: int) -> bool:
+    """Whether the attention of R replicas of n agents, ``width = heads * d`` features and ``batch`` samples
+    per replica uses :func:`_attend_broadcast` (else :func:`_attend_bmm`)."""
+    return replicas * n_agents * n_agents * width * batch <= _BROADCAST_MAX_ELEMENTS
 
 
 def _attend_broadcast(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -253,22 +259,21 @@ class AttentionCritic(nn.Module):
         encoded = F.leaky_relu_(self.state_action_encoder(state_action))  # e_j, [R*n, H, b]
         own = F.leaky_relu_(self.state_encoder(state))  # s_i, [R*n, H, b]
         heads, d, b = self.heads, self.head_dim, own.shape[-1]
-        if R * n * n * heads * d * b <= _BROADCAST_MAX_ELEMENTS:
+        broadcast = _attends_by_broadcast(R, n, heads * d, b)
+        # [R*n, H, b], or for the small bmm's written sample-major ([R*n, b, H], the GEMM's transpose)
+        queries, keys, values = (_shared_linear(layer, x, R, n, sample_major=not broadcast)
+                                 for layer, x in ((self.query, own), (self.key, encoded), (self.value, encoded)))
+        values = F.leaky_relu_(values)
+        if broadcast:
             shape = (R, n, heads, d, b)
-            queries = _shared_linear(self.query, own, R, n).view(shape)
-            keys = _shared_linear(self.key, encoded, R, n).view(shape)
-            values = F.leaky_relu_(_shared_linear(self.value, encoded, R, n)).view(shape)
-            attended, logits = _attend_broadcast(queries, keys, values)  # [R, n, heads, d, b], [R, i, j, heads, b]
+            attended, logits = _attend_broadcast(queries.view(shape), keys.view(shape), values.view(shape))
             attended = attended.view(R * n, -1, b)  # x_i, heads concatenated, [R*n, H, b]
-            logits = logits.permute(0, 4, 1, 3, 2)  # [R, b, i, heads, j]
-        else:  # the projections written sample-major ([R*n, b, H], the GEMM's transpose) for the small bmm's
+            logits = logits.permute(0, 4, 1, 3, 2)  # [R, i, j, heads, b] -> [R, b, i, heads, j]
+        else:
             shape = (R, n, b, heads * d)
-            queries = _shared_linear(self.query, own, R, n, sample_major=True).view(shape)
-            keys = _shared_linear(self.key, encoded, R, n, sample_major=True).view(shape)
-            values = F.leaky_relu_(_shared_linear(self.value, encoded, R, n, sample_major=True)).view(shape)
-            attended, logits = _attend_bmm(queries, keys, values, heads)  # [R, n, b, H], [R, b, heads, i, j]
+            attended, logits = _attend_bmm(queries.view(shape), keys.view(shape), values.view(shape), heads)
             attended = attended.view(R * n, b, -1).transpose(1, 2)  # x_i as a [R*n, H, b] view
-            logits = logits.transpose(2, 3)  # [R, b, i, heads, j]
+            logits = logits.transpose(2, 3)  # [R, b, heads, i, j] -> [R, b, i, heads, j]
         hidden = F.leaky_relu_(self.head_hidden(own, attended))
         q_values = self.head_out(hidden)  # [R*n, A, b]
         q_values = q_values.view(R, n, A, -1).permute(0, 3, 1, 2).reshape(*batch, n, A)
