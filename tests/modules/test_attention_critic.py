@@ -69,6 +69,48 @@ def test_matches_the_plain_recomputation(attention_path):
     torch.testing.assert_close(logits, want_logits, rtol=1e-5, atol=1e-6)
 
 
+def test_gradients_match_the_plain_recomputation(attention_path):
+    """Every parameter's gradient (the critic's own backward, layout-keeping products included) equals
+    autograd's through the plain loops, for a loss on both the values and the logits."""
+    torch.manual_seed(6)
+    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    obs, act = inputs(B=11, seed=2)
+    g = torch.Generator().manual_seed(7)
+    w_values, w_logits = torch.randn(11, N, A, generator=g), torch.randn(11, N, HEADS, N, generator=g)
+
+    def grads(values, logits):
+        loss = (values * w_values).sum() + (logits * w_logits).sum()
+        return torch.autograd.grad(loss, list(critic.parameters()))
+
+    got = grads(*critic(obs, act))
+    want = grads(*plain_attention_critic(critic, obs, act))
+    for (name, _), a, b in zip(critic.named_parameters(), got, want):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5, msg=lambda m, name=name: f"{name}: {m}")
+
+
+@pytest.mark.parametrize("a_transposed", [False, True])
+@pytest.mark.parametrize("b_transposed", [False, True])
+@pytest.mark.parametrize("bias_shape", [None, (3, 4, 1), (3, 1, 6), (3, 4, 6)])
+def test_layout_keeping_product_has_bmm_gradients(a_transposed, b_transposed, bias_shape):
+    """``_baddbmm``: torch's ``baddbmm`` forward and gradients (gradcheck in float64), with each operand's
+    gradient laid out like the operand."""
+    def operand(rows, cols, transposed):
+        if transposed:
+            return torch.randn(3, cols, rows, dtype=torch.float64).transpose(1, 2).requires_grad_()
+        return torch.randn(3, rows, cols, dtype=torch.float64, requires_grad=True)
+
+    torch.manual_seed(8)
+    a, b = operand(4, 5, a_transposed), operand(5, 6, b_transposed)
+    bias = None if bias_shape is None else torch.randn(*bias_shape, dtype=torch.float64, requires_grad=True)
+    product = attention_module._baddbmm
+    assert torch.autograd.gradcheck(product, (bias, a, b))
+    out = product(bias, a, b)
+    want = torch.bmm(a, b) if bias is None else torch.baddbmm(bias, a, b)
+    torch.testing.assert_close(out, want)
+    grad_a, grad_b = torch.autograd.grad(out, (a, b), torch.randn_like(out))
+    assert grad_a.stride() == a.stride() and grad_b.stride() == b.stride()
+
+
 def test_own_action_is_not_an_input():
     torch.manual_seed(1)
     critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)

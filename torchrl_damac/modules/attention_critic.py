@@ -57,9 +57,53 @@ def _feature_major(x: torch.Tensor, replicas: int) -> torch.Tensor:
 def _standardise(h: torch.Tensor) -> torch.Tensor:
     """BatchNorm1d(affine=False) in train mode on ``h`` ``[R*n, f, b]``: ``(h - mean_b h) / sqrt(var_b h + 1e-5)``
     per replica, agent and feature, over that replica's samples."""
-    mean = h.mean(-1, keepdim=True)
-    var = h.var(-1, keepdim=True, correction=0)
-    return (h - mean) / torch.sqrt(var + _BN_EPS)
+    centred = h - h.mean(-1, keepdim=True)
+    var = centred.square().mean(-1, keepdim=True)  # two passes: 10x faster than torch.var's on CPU here
+    return centred * torch.rsqrt(var + _BN_EPS)
+
+
+def _transposed(m: torch.Tensor) -> bool:
+    """Whether the matrices of ``m`` ``[batch, rows, cols]`` are stored column by column (a transposed view)."""
+    return m.shape[-1] > 1 and m.stride(-1) != 1 and m.stride(-2) == 1
+
+
+class _BaddbmmKeepLayout(torch.autograd.Function):
+    """``torch.baddbmm(bias, a, b)`` (``bias`` None: ``torch.bmm(a, b)``) whose gradients for ``a`` and
+    ``b`` are laid out like ``a`` and ``b``.
+
+    Autograd's ``bmm`` backward always writes ``grad_a = g @ b^T`` and ``grad_b = a^T @ g`` row by row.
+    Where an operand is a transposed view (the layout change between the feature-major layers and the
+    sample-major attention), its gradient then comes back as a transposed view, and every elementwise
+    op after it (``leaky_relu``'s backward, the head split's copy) runs 10-30x slower than on contiguous
+    memory. Here such a gradient is computed as the transposed product instead (``(b g^T)^T``), which
+    the GEMM writes in the operand's own layout at no extra cost."""
+
+    @staticmethod
+    def forward(ctx, bias, a, b):
+        ctx.save_for_backward(a, b)
+        ctx.bias_shape = None if bias is None else bias.shape
+        return torch.bmm(a, b) if bias is None else torch.baddbmm(bias, a, b)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, grad):
+        a, b = ctx.saved_tensors
+        grad_bias = grad_a = grad_b = None
+        if ctx.bias_shape is not None and ctx.needs_input_grad[0]:
+            grad_bias = grad.sum_to_size(ctx.bias_shape)
+        if ctx.needs_input_grad[1]:  # g @ b^T
+            grad_a = (torch.bmm(b, grad.transpose(1, 2)).transpose(1, 2) if _transposed(a)
+                      else torch.bmm(grad, b.transpose(1, 2)))
+        if ctx.needs_input_grad[2]:  # a^T @ g
+            grad_b = (torch.bmm(grad.transpose(1, 2), a).transpose(1, 2) if _transposed(b)
+                      else torch.bmm(a.transpose(1, 2), grad))
+        return grad_bias, grad_a, grad_b
+
+
+def _baddbmm(bias: torch.Tensor | None, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``bias + a @ b`` (``[batch, m, k] @ [batch, k, p]``, ``bias`` broadcast to ``[batch, m, p]`` or None),
+    with gradients in the operands' layouts (:class:`_BaddbmmKeepLayout`)."""
+    return _BaddbmmKeepLayout.apply(bias, a, b)
 
 
 def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: int,
@@ -78,9 +122,9 @@ def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: i
         left, right = weight, h  # [R*n, out, in] @ [R*n, in, b]
         bias_shape = (R, 1, out_features, 1)
     if layer.bias is None:
-        return torch.bmm(left, right)
+        return _baddbmm(None, left, right)
     bias = layer.bias.view(bias_shape).expand(R, n, *bias_shape[2:]).reshape(R * n, *bias_shape[2:])
-    return torch.baddbmm(bias, left, right)
+    return _baddbmm(bias, left, right)
 
 
 #: largest ``[R, n, n, heads, d, b]`` product (elements) the attention forms by broadcasting; beyond it,
@@ -117,6 +161,30 @@ def _attend_broadcast(queries: torch.Tensor, keys: torch.Tensor, values: torch.T
     return (weights.unsqueeze(4) * values.unsqueeze(1)).sum(2), logits
 
 
+class _ContiguousGradient(torch.autograd.Function):
+    """The identity, whose backward hands on the incoming gradient made contiguous.
+
+    The logits go out in the contract's sample-major layout ``[*B, n, heads, n]``, a permuted view of the
+    attention's ``[R, i, j, heads, b]``; the regulariser's gradient comes back through that permutation
+    with the batch's stride 36, and the backward of the broadcast products on it no longer vectorises
+    (3-4 ms a product at 3 agents against 0.5 ms). One small copy here keeps them contiguous."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
+        return x.view_as(x)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        return grad.contiguous()
+
+
+def _softmax_rows(x: torch.Tensor) -> torch.Tensor:
+    """``torch.softmax(x, -1)`` for many short rows (``[R*b*heads, n, n]``), as elementwise ops: torch's CPU
+    softmax vectorises along the row, which for rows of a few agents costs 3x as much."""
+    e = (x - x.amax(-1, keepdim=True).detach()).exp()
+    return e / e.sum(-1, keepdim=True)
+
+
 def _attend_bmm(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, heads: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Attention over the other agents as one small matrix product per replica, sample and head (many agents).
 
@@ -137,7 +205,7 @@ def _attend_bmm(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor,
     q, k, v = per_head(queries), per_head(keys), per_head(values)
     logits = torch.bmm(q, k.transpose(1, 2)).mul_(1.0 / math.sqrt(d))  # [R*b*heads, i, j]
     mask = torch.eye(n, dtype=torch.bool, device=logits.device)
-    attended = torch.bmm(torch.softmax(logits.masked_fill(mask, float("-inf")), -1), v)  # [R*b*heads, n, d]
+    attended = torch.bmm(_softmax_rows(logits.masked_fill(mask, float("-inf"))), v)  # [R*b*heads, n, d]
     attended = attended.view(R, b, heads, n, d).permute(0, 3, 1, 2, 4).reshape(R, n, b, width)
     return attended, logits.view(R, b, heads, n, n)
 
@@ -163,10 +231,10 @@ class _AgentLinear(nn.Module):
         concatenating it: the weight's first ``in`` rows act on ``h``, the rest on ``h2``."""
         weight = self.weight.transpose(1, 2)  # [R*n, out, in]
         if h2 is None:
-            return torch.baddbmm(self.bias.unsqueeze(-1), weight, h)
+            return _baddbmm(self.bias.unsqueeze(-1), weight, h)
         split = h.shape[1]
-        out = torch.baddbmm(self.bias.unsqueeze(-1), weight[:, :, :split], h)
-        return torch.baddbmm(out, weight[:, :, split:], h2)
+        out = _baddbmm(self.bias.unsqueeze(-1), weight[:, :, :split], h)
+        return _baddbmm(out, weight[:, :, split:], h2)
 
 
 class _ReplicaLinear(nn.Module):
@@ -268,7 +336,7 @@ class AttentionCritic(nn.Module):
             shape = (R, n, heads, d, b)
             attended, logits = _attend_broadcast(queries.view(shape), keys.view(shape), values.view(shape))
             attended = attended.view(R * n, -1, b)  # x_i, heads concatenated, [R*n, H, b]
-            logits = logits.permute(0, 4, 1, 3, 2)  # [R, i, j, heads, b] -> [R, b, i, heads, j]
+            logits = _ContiguousGradient.apply(logits).permute(0, 4, 1, 3, 2)  # -> [R, b, i, heads, j]
         else:
             shape = (R, n, b, heads * d)
             attended, logits = _attend_bmm(queries.view(shape), keys.view(shape), values.view(shape), heads)
