@@ -192,6 +192,22 @@ def count_flops(agents, obs_dim, batch_size=1024, seed=0):
     return counter.get_total_flops()
 
 
+def layer_gemm_rate(agents, obs_dim, batch_size=1024, seconds=3.0, seed=0):
+    """``(calls/s, FLOPs)`` of one update's layer GEMMs replayed alone (``benchmarks/gemm_replay.py``, which
+    imports torch only): the update's rate if everything but its layer matrix products cost nothing."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from gemm_replay import is_layer_product, product_flops, record_products, replay_rate
+
+    model, rb, logger = build(agents, obs_dim, batch_size, None, seed)
+    sample = rb.sample(batch_size, to_gpu=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        _update(model, sample, logger)
+        products = record_products(lambda: _update(model, sample, logger))
+    layers = [p for p in products if is_layer_product(p)]
+    return replay_rate(layers, seconds), sum(map(product_flops, layers))
+
+
 def _foreign_modules():
     """Loaded modules of this project (the reference must run on its own code only)."""
     return sorted(k for k in sys.modules if k == "torchrl_damac" or k.startswith("torchrl_damac."))
@@ -211,6 +227,8 @@ def main():
                    help="transitions in the buffer (default max(4*batch, 1e4))")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--maac-dir", default=None, help="the MAAC checkout (default: $MAAC_DIR)")
+    p.add_argument("--gemms", action="store_true",
+                   help="also time the update's layer GEMMs replayed alone (layer_gemms_per_s)")
     a = p.parse_args()
     if a.maac_dir:
         global MAAC_DIR
@@ -222,6 +240,8 @@ def main():
     ups = measure(a.agents, a.obs_dim, a.batch_size, a.seconds, a.warmup,
                   a.include_sampling, a.buffer_fill, seed=a.seed, threads=1)
     flops = count_flops(a.agents, a.obs_dim, a.batch_size, a.seed)
+    gemms, layer_flops = (layer_gemm_rate(a.agents, a.obs_dim, a.batch_size, a.seconds, a.seed) if a.gemms
+                          else (None, None))
     bad = _foreign_modules()
     if bad:
         sys.exit("the MAAC reference run imported this project's modules: %r" % bad)
@@ -229,6 +249,8 @@ def main():
                       "batch_size": a.batch_size,
                       "updates_per_s": round(ups, 3),
                       "flops_per_update": flops,
+                      "layer_gemms_per_s": None if gemms is None else round(gemms, 3),
+                      "layer_flops_per_update": layer_flops,
                       "threads": torch.get_num_threads()}))
 
 

@@ -308,13 +308,17 @@ def update_flops(update) -> int:
     return sum(flops for flops, _ in counter.ops)
 
 
-def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch_size: int) -> dict:
-    """``{"ups", "flops"}`` of MAAC's reference update with ``n`` agents, in a fresh child process."""
+def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch_size: int,
+                      gemms: bool = False) -> dict:
+    """``{"ups", "flops"}`` of MAAC's reference update with ``n`` agents, in a fresh child process; with
+    ``gemms`` also ``"layer_gemm_ups"`` and ``"layer_flops"``, its layer GEMMs replayed alone
+    (``benchmarks/gemm_replay.py``)."""
     harness = os.path.join(os.path.dirname(os.path.abspath(__file__)), "maac_reference_harness.py")
     cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
-           "--batch-size", str(batch_size), "--seconds", str(seconds)]
+           "--batch-size", str(batch_size), "--seconds", str(seconds)] + (["--gemms"] if gemms else [])
     result = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
-    return {"ups": result["updates_per_s"], "flops": result["flops_per_update"]}
+    return {"ups": result["updates_per_s"], "flops": result["flops_per_update"],
+            "layer_gemm_ups": result.get("layer_gemms_per_s"), "layer_flops": result.get("layer_flops_per_update")}
 
 
 def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
