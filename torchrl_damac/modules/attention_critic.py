@@ -19,7 +19,9 @@ pairs (one logit tensor over every pair, the diagonal masked): there is no loop 
 Every layer computes in the *feature-major* layout ``[n, features, B]`` (agent, feature, sample; the
 layout of :class:`~torchrl_damac.modules.BatchedMultiAgentMLP`), so the GEMMs read and write contiguous
 blocks; with few agents the attention's per-(sample, head) dot products are elementwise products with
-the batch innermost (see :func:`_attend_broadcast`), with many, small matrix products.
+the batch innermost (see :func:`_attend_broadcast`), with many, small matrix products on projections
+written sample-major. Where the layout changes, the products' gradients are written in their operands'
+layouts (:class:`_BaddbmmKeepLayout`), so no elementwise op in the backward meets a transposed view.
 
 MAAC details, each an option:
 
