@@ -1,6 +1,18 @@
 # MAAC (Iqbal and Sha, ICML 2019): DAMACLoss on the attention critic with MAAC's details.
 # Values from the reference implementation's main.py (shariqiqbal2810/MAAC) unless noted; the
 # paper's DAMAC shares them. off-policy: the replay schedule is train.*.
+# Where we depart from the reference (each also in torchrl_damac/algorithms/maac.py's docstring):
+# - the entropy term of the soft target is discounted with the value, y = r + gamma (Q' + c_H H(pi'));
+#   the reference adds it undiscounted, y = r + gamma Q' - log pi'(a') / reward_scale (a gap of at most
+#   (1 - gamma) c_H ln 5 = 1.6e-4 per step);
+# - the attention critic's shared parameters get the summed gradient of the n agents' losses; the reference
+#   scales those gradients by 1 / n (scale_shared_grads); Adam's step does not depend on that scale, the
+#   clip and the weight decay's relative weight do;
+# - one policy gradient clip of 0.5 over all agents' policies together (the reference: each agent's alone);
+# - the policies have no input BatchNorm (the reference's do), as DAMAC's, so MAAC and DAMAC differ only in
+#   the critic and the options below;
+# - "MAAC + lambda" (beta > 0) adds beta * lambda to the *normalised* rewards (normalise_rewards), so relative
+#   to the rewards' spread it weighs about 5x less than in DAMAC, which does not normalise.
 defaults:
   - maac_schema
 name: maac
@@ -17,7 +29,8 @@ hidden: 128             # reference: pol_hidden_dim = critic_hidden_dim = 128 (a
 depth: 2                # ours: the actor's 2 hidden layers (reference: 2)
 share_params: false     # reference: one policy per agent
 heads: 4                # reference: attend_heads
-attention_reg_coeff: 0.001  # reference: 1e-3 * mean(attention logit^2)
+attention_reg_coeff: 0.001  # reference: + 1e-3 * sum_heads mean (q_i.k_j)^2 per agent i, summed over i:
+                            # the raw logits, before the softmax's 1/sqrt(d) (DAMACLoss does the same)
 logits_reg_coeff: 0.001     # reference: 1e-3 * mean(policy logits^2)
 input_norm: true        # reference: BatchNorm1d(affine=False) on the critic's inputs (policies' input norm: not done, see maac.py)
 normalise_rewards: true # reference: rewards normalised per agent by the buffer's mean and std

@@ -1,5 +1,11 @@
 # Discrete MADDPG (Lowe et al., NeurIPS 2017) as maddpg-pytorch runs it on MPE.
 # off-policy: the replay schedule is train.* (the paper's shared settings, as for DAMAC).
+# Where we depart from maddpg-pytorch (each also in torchrl_damac/algorithms/maddpg.py's docstring):
+# - actor step: agent i's straight-through Gumbel sample, the other agents' current greedy actions
+#   (maddpg-pytorch's choice; epymarl feeds the others' detached Gumbel samples instead);
+# - one gradient-norm clip of 0.5 over all agents' parameters together (maddpg-pytorch: per agent, so each
+#   agent's step is clipped at 0.5 alone; ours is at most as large);
+# - all agents update at once, on one shared sample (maddpg-pytorch: agent by agent, each on its own sample).
 defaults:
   - maddpg_schema
 name: maddpg

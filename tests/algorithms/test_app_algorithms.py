@@ -88,3 +88,27 @@ def test_algorithm_keys_are_checked_against_the_chosen_algorithm(argv, message):
 def test_bad_algorithm_values_name_the_key(override, message):
     with pytest.raises(ValueError, match=message):
         to_run_config(compose_cfg(["algo=coma", override]))
+
+
+#: the update diagnostics each algorithm has (train.csv leaves the others empty)
+DIAGNOSTICS = {
+    "damac": ("q_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"),
+    "maac": ("q_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"),
+    "maddpg": ("q_mean", "target_mean", "entropy"),
+    "coma": ("q_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"),
+    "mappo": ("value_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"),
+}
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_every_algorithm_logs_what_a_debugging_person_needs(tmp_path, algo):
+    run(to_run_config(compose_cfg(overrides(algo, "train.episodes=4"))), tmp_path)
+    last = read_rows(tmp_path / "train.csv")[-1]
+    for column in ("q_mean", "value_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"):
+        if column in DIAGNOSTICS[algo]:
+            assert last[column] != "" and float(last[column]) == float(last[column]), (algo, column)  # not nan
+        else:
+            assert last[column] == "", (algo, column)
+    if "advantage_abs" in DIAGNOSTICS[algo]:  # the scale of A is not ~0 as its mean is
+        assert float(last["advantage_abs"]) > 0 and float(last["advantage_std"]) > 0
+    assert 0 < float(last["entropy"]) <= float(__import__("math").log(5)) + 1e-6

@@ -175,6 +175,18 @@ def test_qvalue_loss_needs_the_targets():
         loss.qvalue_loss(data.reshape(-1))
 
 
+@pytest.mark.parametrize("missing, message", [
+    (("next", "agents", "reward"),
+     r"COMALoss needs .*\('next', 'agents', 'reward'\).*loss\.set_keys\(reward="),
+    (("next", "agents", "observation"), r"COMALoss needs \('next', 'agents', 'observation'\) in the batch"),
+])
+def test_a_missing_next_entry_is_a_key_error_naming_the_full_key(missing, message):
+    loss, data = toy_loss(), trajectories()
+    del data[missing]
+    with pytest.raises(KeyError, match=message):
+        loss.compute_value_target(data)
+
+
 def test_epsilon_mixed_policy():
     """log((1 - eps) softmax + eps / A): probabilities sum to 1, argmax unchanged, eps = 0 is the softmax."""
     logits = torch.randn(7, N, A)

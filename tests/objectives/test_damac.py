@@ -320,6 +320,28 @@ def test_missing_or_misshapen_lambda():
         loss(transitions(**base, lambda_next=torch.rand(3, N)))
 
 
+REWARD_MISSING = r"\('next', 'agents', 'reward'\).*loss\.set_keys\(reward=\.\.\.\)"
+NEXT_OBS_MISSING = r"needs \('next', 'agents', 'observation'\) in the batch"
+
+
+@pytest.mark.parametrize("missing, message, term", [
+    (("next", "agents", "reward"), REWARD_MISSING, "qvalue_loss"),
+    (("next", "agents", "reward"), REWARD_MISSING, "actor_loss"),  # beta * lambda takes the reward's shape
+    (("next", "agents", "reward"), REWARD_MISSING, "forward"),
+    (("next", "agents", "observation"), NEXT_OBS_MISSING, "qvalue_loss"),
+    (("next", "agents", "observation"), NEXT_OBS_MISSING, "forward"),
+])
+def test_a_missing_next_entry_is_a_key_error_naming_the_full_key(missing, message, term):
+    loss, _ = make_loss(make_actor(N, 4), make_critic(N, 4), beta=1.0)
+    obs = torch.randn(3, N, 4)
+    data = transitions(obs=obs, action=torch.zeros(3, N, dtype=torch.long), next_obs=obs,
+                       reward=torch.zeros(3, N, 1), terminated=torch.zeros(3, 1, dtype=torch.bool),
+                       lambda_now=torch.rand(3, N, 1), lambda_next=torch.rand(3, N, 1))
+    del data[missing]
+    with pytest.raises(KeyError, match=message):
+        getattr(loss, term)(data)
+
+
 # ---------------------------------------------------------------------------------- keys and flags
 def test_expand_to_agents():
     flag = torch.tensor([[True], [False]])

@@ -50,7 +50,8 @@ def _losses(**kw):
 
 
 def test_maac_regularisers_add_what_maac_adds():
-    """attention: c * sum_{i, heads} mean_{batch, j != i} logit^2 in the critic loss; policy:
+    """attention: c * sum_{i, heads} mean_{batch, j != i} of the raw (q . k)^2, logit / scale, in the critic
+    loss (tests/objectives/test_attention_regulariser.py rebuilds q . k from the parameters); policy:
     c * mean(raw logits^2) in the actor loss (here averaged over agents as the actor loss is). MAAC's
     c is 1e-3; a large c keeps float32 rounding of the losses out of the comparison."""
     batch = _batch()
@@ -67,7 +68,8 @@ def test_maac_regularisers_add_what_maac_adds():
         for i in range(N):
             for h in range(HEADS):
                 others = [j for j in range(N) if j != i]
-                want_attention += critic_logits[:, i, h, others].pow(2).mean()
+                raw_logit = critic_logits[:, i, h, others] / regularised.qvalue_network.module.attention_logit_scale
+                want_attention += raw_logit.pow(2).mean()
         raw = regularised.actor_network.module[0](batch.clone())["agents", "logits"]  # [B, n, A]
     assert off_diagonal.abs().sum() > 0
     torch.testing.assert_close(outs[1]["loss_qvalue"] - outs[0]["loss_qvalue"], 0.5 * want_attention,

@@ -137,6 +137,18 @@ def test_each_loss_reaches_only_its_network():
     assert all(g is None for g in c[:k]) and all(g is not None and g.abs().sum() > 0 for g in c[k:])
 
 
+@pytest.mark.parametrize("missing, message", [
+    (("next", "agents", "reward"),
+     r"MADDPGLoss needs .*\('next', 'agents', 'reward'\).*loss\.set_keys\(reward="),
+    (("next", "agents", "observation"), r"MADDPGLoss needs \('next', 'agents', 'observation'\) in the batch"),
+])
+def test_a_missing_next_entry_is_a_key_error_naming_the_full_key(missing, message):
+    data = batch()
+    del data[missing]
+    with pytest.raises(KeyError, match=message):
+        toy_loss().qvalue_loss(data)
+
+
 def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match="logits_reg_coeff must be a finite float >= 0"):
         toy_loss(logits_reg_coeff=-1.0)

@@ -94,7 +94,8 @@ def test_one_replica_never_reaches_another_replicas_update(method):
             assert torch.equal(_rows(value, r, R), _rows(after_perturbed[key], r, R)), (key, r)
     moved = [k for k in after if not torch.equal(_rows(after[k], 1, R), _rows(after_perturbed[k], 1, R))]
     assert moved, "replica 1 did not see its own perturbation"
-    diagnostics = ("loss_actor", "loss_qvalue", "td_error") + (("advantage", "entropy") if method == "coma" else ())
+    diagnostics = ("loss_actor", "loss_qvalue", "td_error", "q_mean", "target_mean", "entropy") + (
+        () if method == "maddpg" else ("advantage_abs", "advantage_std"))
     for key in diagnostics:  # per-replica diagnostics, [R]
         assert outs[0][key].shape == (R,)
         assert outs[0][key][0] == outs[1][key][0] and outs[0][key][2] == outs[1][key][2]
@@ -297,7 +298,7 @@ def test_replicas_write_a_single_runs_files_the_same_each_time(tmp_path):
 def test_num_seeds_resumes_after_kill_9(tmp_path):
     """SIGKILL a two-seed run after its first checkpoint; resumed, both seeds end as the unbroken run's."""
     overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
-    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=none", "train.num_seeds=2"]
+    overrides += ["algo=damac", "train.episodes=24", "train.checkpoint_every=4", "logger=none", "train.num_seeds=2"]
     unbroken = tmp_path / "unbroken"
     run(to_run_config(compose_cfg(overrides)), unbroken)
     victim = tmp_path / "victim"

@@ -25,7 +25,7 @@ from torchrl.objectives import LossModule
 
 from ..domain import LambdaRewardShaping
 
-__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_"]
+__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_", "update_diagnostics"]
 
 
 @dataclass
@@ -45,9 +45,10 @@ class AlgoConfig:
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad value (subclasses extend it)."""
-        def positive(key):
-            if not getattr(self, key) > 0:
-                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0")
+        def positive(key):  # inf passes "> 0" and nan fails every comparison: both are refused here
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"config algo.{key}={value!r} is not allowed: must be a finite number > 0")
 
         if not (isinstance(self.beta, (int, float)) and math.isfinite(self.beta) and self.beta >= 0):
             raise ValueError(f"config algo.beta={self.beta!r} is not allowed: beta must be >= 0 "
@@ -56,8 +57,8 @@ class AlgoConfig:
             raise ValueError(f"config algo.gamma={self.gamma!r} is not allowed: must be in [0, 1]")
         for key in ("lr_actor", "lr_critic", "hidden", "depth"):
             positive(key)
-        if getattr(self, "entropy_coeff", 0.0) < 0:
-            raise ValueError(f"config algo.entropy_coeff={self.entropy_coeff!r} is not allowed: must be >= 0")
+        if not (math.isfinite(getattr(self, "entropy_coeff", 0.0)) and getattr(self, "entropy_coeff", 0.0) >= 0):
+            raise ValueError(f"config algo.entropy_coeff={self.entropy_coeff!r} is not allowed: must be finite, >= 0")
         if hasattr(self, "tau") and not 0 < self.tau <= 1:
             raise ValueError(f"config algo.tau={self.tau!r} is not allowed: must be in (0, 1]")
         for key in ("max_grad_norm", "critic_max_grad_norm"):
@@ -277,13 +278,8 @@ class OffPolicyActorCritic(Algorithm):
         self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm)
         self.target_updater.step()
         # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per logged episode
-        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach(),
-               "td_error": critic_meta["td_error"].abs().mean()}
-        if "advantage" in actor_meta:
-            out["advantage"] = actor_meta["advantage"].mean()
-        if "entropy" in actor_meta:
-            out["entropy"] = actor_meta["entropy"].mean()
-        return out
+        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
+        return {**out, **update_diagnostics(critic_meta, actor_meta, lambda x: x.mean(), lambda x: x.std())}
 
     def _update_replicas(self, sample: TensorDictBase) -> dict:
         """:meth:`update` of R replicas on their replica-major sample ``[R*B]``: per-sample losses (the loss
@@ -300,9 +296,30 @@ class OffPolicyActorCritic(Algorithm):
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
                    self.cfg.max_grad_norm)
         self.target_updater.step()
-        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach(),
-               "td_error": per_replica(critic_meta["td_error"].abs())}
-        for key in ("advantage", "entropy"):
-            if key in actor_meta:
-                out[key] = per_replica(actor_meta[key])
-        return out
+        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
+        return {**out, **update_diagnostics(critic_meta, actor_meta, per_replica, lambda x: x.reshape(R, -1).std(1))}
+
+
+def update_diagnostics(critic_meta: dict, actor_meta: dict, mean, std) -> dict:
+    """The columns of ``train.csv`` that describe one update, from the losses' metadata.
+
+    ``critic_meta`` may hold ``td_error`` (``Q - y``), ``q`` (``Q_i`` at the buffer actions) and ``target``
+    (``y_i``); ``actor_meta`` ``advantage`` (``A_i``) and ``entropy`` (``H(pi_i)``); all per sample and
+    agent. ``mean`` and ``std`` reduce a tensor to a 0-d tensor (or, with replicas, to one value per
+    replica ``[R]``). Returns what is there of: ``td_error`` (mean ``|Q - y|``), ``q_mean``,
+    ``target_mean``, ``advantage_abs`` (mean ``|A_i|``: the advantage's scale; its mean is about 0 by
+    construction, E over ``u ~ pi`` of ``Q - b`` being 0), ``advantage_std`` and ``entropy`` (mean; near 0
+    means the policies have collapsed onto one action).
+    """
+    out = {}
+    if "td_error" in critic_meta:
+        out["td_error"] = mean(critic_meta["td_error"].abs())
+    for name, key in (("q_mean", "q"), ("target_mean", "target")):
+        if key in critic_meta:
+            out[name] = mean(critic_meta[key].detach())
+    if "advantage" in actor_meta:
+        advantage = actor_meta["advantage"].detach()
+        out["advantage_abs"], out["advantage_std"] = mean(advantage.abs()), std(advantage)
+    if "entropy" in actor_meta:
+        out["entropy"] = mean(actor_meta["entropy"].detach())
+    return out

@@ -1,5 +1,16 @@
 """COMA (Foerster et al., AAAI 2018), on-policy, as pymarl's ``coma_learner`` trains it:
-:class:`~torchrl_damac.COMALoss` on fresh batches of whole episodes."""
+:class:`~torchrl_damac.COMALoss` on fresh batches of whole episodes.
+
+Departures from pymarl and epymarl (``conf/algo/coma.yaml`` says them beside each key):
+
+* each agent learns from its own reward ``r_i`` (the scenarios' rewards are individual); pymarl's and
+  epymarl's COMA are written for one common team reward;
+* the critic steps on ``critic_minibatches`` random minibatches of the batch's transitions, where pymarl
+  takes one step per time step in reverse time order;
+* the critic loss is the sum over agents of the squared TD(lambda) errors, ``n`` times pymarl's mean, under
+  the same gradient clip of 10 (Adam's step does not depend on the loss's scale; the clip acts sooner);
+* the hyperparameters are the paper's shared ones where the paper says so (Adam, lr 1e-3, 128 units).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -10,7 +21,7 @@ from torchrl.objectives import HardUpdate
 
 from ..modules import make_actor, make_critic
 from ..objectives import COMALoss
-from .base import AlgoConfig, Algorithm
+from .base import AlgoConfig, Algorithm, update_diagnostics
 
 __all__ = ["Coma", "ComaConfig"]
 
@@ -48,8 +59,10 @@ class ComaConfig(AlgoConfig):
 class Coma(Algorithm):
     """COMA: one fresh batch of whole episodes per update; TD(lambda) targets from the target critic,
     ``critic_epochs x critic_minibatches`` critic steps, then one policy step on the whole batch with the
-    updated critic; the target critic is copied every ``target_update_interval`` critic steps.
-    ``beta`` shapes the training rewards."""
+    updated critic. The target critic is a copy of the critic taken right after critic steps K, 2K, 3K,
+    ... (K = ``target_update_interval``; steps counted over the whole run by ``critic_steps``, which the
+    checkpoint keeps, so a resumed run copies at the same steps as an unbroken one). ``beta`` shapes the
+    training rewards."""
 
     config_class = ComaConfig
     on_policy = True
@@ -67,7 +80,11 @@ class Coma(Algorithm):
                              **({"reduction": "none"} if replicas > 1 else {}))  # reduced per replica in update
         self.optimisers = {"actor": self._adam(self.loss.actor_network_params.values(True, True), cfg.lr_actor),
                            "critic": self._adam(self.loss.qvalue_network_params.values(True, True), cfg.lr_critic)}
-        self.target_copy = HardUpdate(self.loss, value_network_update_interval=1)  # called every K steps
+        # TorchRL's HardUpdate copies when its own counter, counting calls from 0, equals the interval, so
+        # interval K would copy at calls K+1, 2K+2, ... (1: every second call) and its counter is not in the
+        # checkpoint. Interval 0 copies on every call: update() calls it when critic_steps % K == 0, so the
+        # copies fall at critic steps K, 2K, ... counted by the checkpointed critic_steps (exact on resume).
+        self.target_copy = HardUpdate(self.loss, value_network_update_interval=0)
         self.critic_steps = 0
 
     def schedule(self) -> str:
@@ -101,28 +118,29 @@ class Coma(Algorithm):
         R = self.replicas
         # a mean over all entries, or over each replica's (dim 0 is replica-major): [R*B, ...] -> [R]
         per_replica = (lambda x: x.mean()) if R == 1 else (lambda x: x.reshape(R, -1).mean(1))  # noqa: E731
+        spread = (lambda x: x.std()) if R == 1 else (lambda x: x.reshape(R, -1).std(1))  # noqa: E731
         self.loss.compute_value_target(batch)
         flat = batch.reshape(-1)
         critic_params = list(self.loss.qvalue_network_params.values(True, True))
-        losses_q, td_errors = [], []
+        losses_q, critic_diagnostics = [], []
         for _ in range(c.critic_epochs):
             for index in self._minibatches(flat.shape[0], flat.device):
                 loss_q, meta = self.loss.qvalue_loss(flat[index])
                 loss_q = per_replica(loss_q)  # each replica's own mean; their sum steps every replica alone
                 self._step("critic", loss_q.sum(), critic_params, self.critic_max_grad_norm)
                 self.critic_steps += 1
-                if self.critic_steps % c.target_update_interval == 0:
-                    self.target_copy.step()
+                if self.critic_steps % c.target_update_interval == 0:  # critic steps K, 2K, 3K, ...
+                    self.target_copy.step()  # interval 0: copies the critic now
                 losses_q.append(loss_q.detach())
-                td_errors.append(per_replica(meta["td_error"].abs()))
+                critic_diagnostics.append(update_diagnostics(meta, {}, per_replica, spread))
         loss_actor, actor_meta = self.loss.actor_loss(flat)
         loss_actor = per_replica(loss_actor)
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True), c.max_grad_norm)
         # tensors on the device, 0-d ([R] for replicas), read once per logged episode by the Trainer
+        critic = {k: torch.stack([d[k] for d in critic_diagnostics]).mean(0) for k in critic_diagnostics[0]}
         return {"gradient_steps": len(losses_q) + 1, "loss_actor": loss_actor.detach(),
-                "loss_qvalue": torch.stack(losses_q).mean(0), "td_error": torch.stack(td_errors).mean(0),
-                "advantage": per_replica(actor_meta["advantage"]), "entropy": per_replica(actor_meta["entropy"]),
-                "epsilon": float(self._mixing.epsilon)}
+                "loss_qvalue": torch.stack(losses_q).mean(0), **critic,
+                **update_diagnostics({}, actor_meta, per_replica, spread), "epsilon": float(self._mixing.epsilon)}
 
     def _extra_state(self) -> dict:
         return {**super()._extra_state(), "critic_steps": self.critic_steps}

@@ -5,7 +5,8 @@ MAAC is the same counterfactual actor-critic as DAMAC (the paper built DAMAC on 
 hyperparameters); what differs is the critic and a handful of details, each an option here:
 
 * the attention critic (:func:`~torchrl_damac.modules.make_attention_critic`), with BatchNorm-style
-  standardisation of its inputs (``input_norm``) and the ``1e-3 * mean(logit^2)`` attention regulariser;
+  standardisation of its inputs (``input_norm``) and MAAC's attention regulariser, ``1e-3`` times the
+  mean square of the raw attention logits ``q_i . k_j`` (before the softmax's ``1 / sqrt(d)``);
 * the soft actor-critic terms at temperature ``1 / reward_scale`` = ``entropy_coeff`` 0.01 (entropy
   bonus in the actor loss, ``+ c_H H(pi_target(o'))`` in the bootstrap; MAAC writes the same gradient
   as ``log pi * sg(log pi / reward_scale - A)``, and samples ``-log pi_target(a')`` where we take its
@@ -14,9 +15,20 @@ hyperparameters); what differs is the critic and a handful of details, each an o
 * per-agent reward normalisation of every replay sample by the buffer's mean and std;
 * gradient clipping (critic ``10 * n_agents``, policies 0.5) and the critic's Adam weight decay 1e-3.
 
-Where we differ: MAAC's policies also standardise their inputs with BatchNorm (running statistics in
-eval mode during rollouts); our actors have no input normalisation, as DAMAC's, so that MAAC and
-DAMAC differ only in the critic and the options above.
+Where we differ from the reference (``conf/algo/maac.yaml`` says each beside its key):
+
+* MAAC's policies also standardise their inputs with BatchNorm (running statistics in eval mode during
+  rollouts); our actors have no input normalisation, as DAMAC's, so that MAAC and DAMAC differ only in
+  the critic and the options above;
+* the soft target's entropy term is discounted with the value, ``y = r + gamma (Q' + c_H H(pi'))``; the
+  reference adds ``-log pi'(a') / reward_scale`` undiscounted (at most ``(1 - gamma) c_H ln 5 = 1.6e-4``
+  apart per step);
+* the attention critic's shared parameters get the summed gradient of the agents' losses, where the
+  reference scales it by ``1 / n``: Adam's step does not depend on that scale, the clip and the weight
+  decay's relative weight do;
+* one gradient clip of 0.5 over all agents' policies together, where the reference clips each agent's;
+* in "MAAC + lambda" the utility is added to the *normalised* rewards, so relative to the rewards' spread
+  it weighs about 5x less than in DAMAC, which does not normalise.
 
 ``algo=maac algo.beta=1`` is "MAAC + lambda": the utility enters the loss exactly as in DAMAC.
 """

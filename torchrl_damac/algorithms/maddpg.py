@@ -1,5 +1,17 @@
 """Discrete MADDPG (Lowe et al., "Multi-Agent Actor-Critic for Mixed Cooperative-Competitive
-Environments", NeurIPS 2017), as maddpg-pytorch runs it on MPE: :class:`~torchrl_damac.MADDPGLoss`."""
+Environments", NeurIPS 2017), as maddpg-pytorch runs it on MPE: :class:`~torchrl_damac.MADDPGLoss`.
+
+Departures from maddpg-pytorch's discrete branch (``conf/algo/maddpg.yaml`` says them beside each key):
+
+* the hyperparameters are the paper's shared ones (gamma 0.99, tau 0.001, lr 1e-3, 128 units; the
+  reference: 0.95, 0.01, 0.01, 64), as the paper tuned every baseline to DAMAC's settings;
+* in the actor step agent ``i`` plays its straight-through Gumbel sample and the other agents their current
+  greedy actions, as maddpg-pytorch does (epymarl feeds the others' detached Gumbel samples);
+* one gradient-norm clip of 0.5 over all agents' parameters together (the reference clips each agent's
+  networks alone, so each agent's step may be larger there);
+* all agents are updated at once on one shared sample (the reference updates agent by agent, each on a
+  sample of its own).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass

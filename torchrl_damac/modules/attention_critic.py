@@ -28,8 +28,12 @@ MAAC details, each an option:
 * ``input_norm=True``: MAAC's ``BatchNorm1d(affine=False)`` on every encoder input. MAAC keeps its
   critics in train mode whenever they run, so this is the batch standardisation
   ``(x - mean_B x) / sqrt(var_B x + 1e-5)`` and needs no running statistics.
-* The attention logits ``[*B, n, heads, n]`` are written next to the values
-  (``("agents", "attention_logits")``), for MAAC's regulariser ``1e-3 * mean(logit^2)``.
+* The attention logits ``[*B, n, heads, n]`` that enter the softmax, ``q_i . k_j / sqrt(d)``
+  (``d = num_cells / heads``), are written next to the values (``("agents", "attention_logits")``).
+  MAAC's regulariser squares the *unscaled* products ``q_i . k_j`` (it stores them before the
+  ``1/sqrt(d)``): ``1e-3 * sum_heads mean_{batch, j != i} (q_i . k_j)^2`` for each agent i, summed over
+  the agents. The critic's ``attention_logit_scale = 1/sqrt(d)`` says how to recover them
+  (``logits / attention_logit_scale``); :class:`~torchrl_damac.DAMACLoss` (``attention_reg_coeff``) does.
 """
 from __future__ import annotations
 
@@ -271,8 +275,14 @@ class AttentionCritic(nn.Module):
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64)`` returns ``(values [*B, n, A],
         logits [*B, n, heads, n])``; ``values[b, i, u] = Q_i(o_b, (u, u_-i,b))`` does not depend on
-        ``action[..., i]``; ``logits[b, i, h, j]`` is head h's attention logit of agent i on agent j
-        (``0`` for ``j = i``, which is masked out of the softmax).
+        ``action[..., i]``; ``logits[b, i, h, j]`` is head h's attention logit of agent i on agent j as the
+        softmax reads it, ``q_i . k_j * attention_logit_scale`` (``0`` for ``j = i``, which is masked out of
+        the softmax).
+
+    Attributes:
+        head_dim: ``d = num_cells / heads``, the size of one head's queries and keys.
+        attention_logit_scale: ``1 / sqrt(d)``, the factor between the raw products ``q_i . k_j`` (what
+            MAAC's regulariser squares) and the returned ``logits``.
     """
 
     def __init__(
@@ -299,6 +309,7 @@ class AttentionCritic(nn.Module):
         if hidden % heads:
             raise ValueError(f"num_cells={hidden} must be divisible by heads={heads}")
         self.head_dim = hidden // heads
+        self.attention_logit_scale = 1.0 / math.sqrt(self.head_dim)  # logits = scale * q.k (see Attributes)
         self.input_norm = bool(input_norm)
         n, dev, R = n_agents, torch.device(device), self.replicas
         self.state_action_encoder = _AgentLinear(n, obs_dim + n_actions, hidden, dev, R)  # f_j(o_j, u_j)

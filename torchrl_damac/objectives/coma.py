@@ -49,7 +49,7 @@ from torchrl.objectives.utils import ValueEstimators
 from torchrl.objectives.value.functional import td_lambda_return_estimate
 
 from .damac import _check_coeff, sample_categorical
-from .utils import reward_and_flags
+from .utils import next_entries, reward_and_flags
 
 __all__ = ["COMALoss"]
 
@@ -67,8 +67,11 @@ class COMALoss(LossModule):
         entropy_coeff: entropy bonus ``c_H >= 0`` (0 in pymarl, 0.001 in epymarl).
         reduction: ``"mean"`` (default) over the batch, or ``"none"``: the per-sample losses ``[*B]``.
 
-    The target critic (``target_qvalue_network_params``) is moved by the caller: pymarl copies it every
-    200 critic steps (``torchrl.objectives.HardUpdate``).
+    The target critic (``target_qvalue_network_params``) is moved by the caller: pymarl copies the critic
+    into it every 200 critic steps; :class:`~torchrl_damac.algorithms.Coma` copies it right after critic
+    steps K, 2K, 3K, ... (K = ``target_update_interval``, 200 by default) by calling
+    ``torchrl.objectives.HardUpdate(loss, value_network_update_interval=0)``, which copies on every call,
+    only at those steps.
     """
 
     @dataclass
@@ -165,7 +168,8 @@ class COMALoss(LossModule):
         reward, done, terminated = reward_and_flags(tensordict, keys, "COMALoss")  # [*E, T, n, 1]
         action = tensordict.get(keys.action)
         q_taken = self._at(self._q(tensordict, action, self.target_qvalue_network_params), action)  # q_t
-        next_td = tensordict.get("next")
+        next_td = next_entries(tensordict, [*self.actor_network.in_keys, *(
+            k for k in self.qvalue_network.in_keys if k != keys.action)], "COMALoss")
         pi_next = self._log_pi(next_td).exp()  # [*E, T, n, A]
         next_action = sample_categorical(pi_next)
         next_q = self._q(next_td, next_action, self.target_qvalue_network_params)
@@ -190,7 +194,7 @@ class COMALoss(LossModule):
         td_error = q - target
         per_sample = td_error.pow(2).sum((-2, -1))  # [*B]
         loss = per_sample if self.reduction == "none" else per_sample.mean()
-        return loss, {"td_error": td_error.detach(), "q": q.detach()}
+        return loss, {"td_error": td_error.detach(), "q": q.detach(), "target": target}
 
     def actor_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         action = tensordict.get(self.tensor_keys.action)

@@ -20,7 +20,9 @@ from tensordict.utils import NestedKey, unravel_key
 from torchrl.objectives import LossModule
 from torchrl.objectives.utils import ValueEstimators
 
-from .utils import make_td0_estimator, params_in_module, reward_and_flags, td0_target
+from .utils import (
+    make_td0_estimator, next_entries, next_reward, params_in_module, reward_and_flags, td0_target,
+)
 
 __all__ = ["DAMACLoss", "sample_categorical"]
 
@@ -47,6 +49,17 @@ def sample_categorical(probs: torch.Tensor) -> torch.Tensor:
     cdf = probs.cumsum(-1)  # [*S, A]
     uniform = torch.rand(probs.shape[:-1] + (1,), dtype=probs.dtype, device=probs.device)  # [*S, 1]
     return (cdf <= uniform).sum(-1).clamp_max_(probs.shape[-1] - 1)  # clamp: cdf[-1] may round below 1
+
+
+def _attention_logit_scale(critic: torch.nn.Module) -> float | None:
+    """``s`` with ``attention_logits = s * q . k`` for the attention critic inside ``critic`` (its
+    ``attention_logit_scale``, ``1/sqrt(d)`` in :class:`~torchrl_damac.modules.AttentionCritic`), or ``None``
+    where ``critic`` holds no module with that attribute."""
+    for module in critic.modules():
+        scale = getattr(module, "attention_logit_scale", None)
+        if scale is not None:
+            return float(scale)
+    return None
 
 
 def _log_probs(dist) -> tuple[torch.Tensor, torch.Tensor]:
@@ -135,8 +148,13 @@ class DAMACLoss(LossModule):
             for DAMAC, 1e-3 in MAAC.
         attention_reg_coeff: MAAC's attention regulariser for an attention critic
             (:func:`~torchrl_damac.modules.make_attention_critic`): ``+ attention_reg_coeff *
-            sum_{i, heads} mean_{batch, j != i}(logit_ij^2)`` in ``loss_qvalue``, from the current
-            critic's pass on the buffer's actions; 0 (default), 1e-3 in MAAC.
+            sum_{i, heads} mean_{batch, j != i}((q_i . k_j)^2)`` in ``loss_qvalue``, on the *raw* products
+            ``q_i . k_j`` (before the softmax's ``1/sqrt(d)``, as MAAC squares them), from the current
+            critic's pass on the buffer's actions; 0 (default), 1e-3 in MAAC. MAAC adds, for each agent
+            i, ``1e-3 * sum_heads mean_{batch, j != i}(...)`` to its critic loss, a sum over agents of
+            batch-mean squared errors: with ``reduction="mean"`` and no importance weights this loss adds
+            exactly that (per sample ``sum_{i, heads} mean_{j != i}``, then the batch mean); importance
+            weights and ``"sum"`` / ``"none"`` weight or keep it per sample as they do the TD term.
         delay_actor: keep a target policy (``True``, default) moved by a ``SoftUpdate``.
         delay_qvalue: keep a target critic (``True``, default) moved by a ``SoftUpdate``.
         priority_reduction: how the per-agent ``|TD error|`` ``[*B, n, 1]`` is reduced to the per-sample
@@ -197,8 +215,9 @@ class DAMACLoss(LossModule):
                 Defaults to ``"priority_weight"``.
             logits: the actor's raw (unnormalised) logits ``[*B, n, A]``, read for
                 ``logits_reg_coeff``. Defaults to ``("agents", "logits")``.
-            attention_logits: an attention critic's logits ``[*B, n, heads, n]``, read for
-                ``attention_reg_coeff``. Defaults to ``("agents", "attention_logits")``.
+            attention_logits: an attention critic's logits ``[*B, n, heads, n]``
+                (``attention_logit_scale * q_i . k_j``, 0 for ``j = i``), read for ``attention_reg_coeff``.
+                Defaults to ``("agents", "attention_logits")``.
         """
 
         action: NestedKey = ("agents", "action")
@@ -283,6 +302,8 @@ class DAMACLoss(LossModule):
         # theta, theta_bar (target policy) and psi, psi_bar (target critic) of Algorithm 1
         self.convert_to_functional(actor_network, "actor_network", create_target_params=self.delay_actor)
         self.convert_to_functional(qvalue_network, "qvalue_network", create_target_params=self.delay_qvalue)
+        # attention_logits = scale * q.k: attention_reg_coeff squares q.k, as MAAC (None: no attention critic)
+        self._attention_logit_scale = _attention_logit_scale(qvalue_network)
         self.register_coeff_buffer("beta", beta.float() if torch.is_tensor(beta) else float(beta))
         self.register_coeff_buffer(
             "entropy_coeff",
@@ -357,7 +378,8 @@ class DAMACLoss(LossModule):
         expectation is a dot product with ``pi_target_i(. | o'_i)``.
         """
         keys = self.tensor_keys
-        next_td = tensordict.get("next").copy()
+        reads = [*self.actor_network.in_keys, *(k for k in self.qvalue_network.in_keys if k != keys.action)]
+        next_td = next_entries(tensordict, reads, "DAMACLoss").copy()
         with params_in_module(self.target_actor_network_params, self.actor_network, self._leaves_cache):
             next_dist = self.actor_network.get_dist(next_td)
         next_log_pi, next_pi = _log_probs(next_dist)  # log pi_target(. | o'_i), pi_target: [*B, n, A]
@@ -400,8 +422,15 @@ class DAMACLoss(LossModule):
             if logits is None:
                 raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the critic to "
                                f"write {keys.attention_logits} (an attention critic: make_attention_critic)")
-            # MAAC: sum over agents i and heads of mean over (batch, j != i) of logit^2
-            per_sample = per_sample + self.attention_reg_coeff * logits.pow(2).sum((-3, -2, -1)) / (logits.shape[-1] - 1)
+            scale = self._attention_logit_scale
+            if scale is None:
+                raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the "
+                               "critic's attention_logit_scale (logits = scale * q.k; an attention critic: "
+                               "make_attention_critic)")
+            # MAAC: sum over agents i and heads of mean over (batch, j != i) of the raw (q_i . k_j)^2 =
+            # (logit / scale)^2; the diagonal is 0, so the sum over j is over j != i: [*B]
+            raw_square = logits.pow(2).sum((-3, -2, -1)) * (1.0 / (scale * scale * (logits.shape[-1] - 1)))
+            per_sample = per_sample + self.attention_reg_coeff * raw_square
         weights = self._maybe_get_priority_weight(tensordict)
         loss = self._reduce_loss(per_sample, tensordict=tensordict, weights=weights)
         metadata = {"td_error": td_error.detach(), "q": q_taken.detach(), "target": target,
@@ -433,7 +462,7 @@ class DAMACLoss(LossModule):
             advantage = q.gather(-1, action.unsqueeze(-1)).squeeze(-1) - baseline  # A_i, [*B, n]
             weight = advantage  # detached; + beta lambda_i (eq. 3) unless lambda is in the critic only
             if self.lambda_in_actor:
-                reward_shape = tensordict.get(("next", keys.reward)).shape
+                reward_shape = next_reward(tensordict, keys, "DAMACLoss").shape
                 weight = weight + self._domain_utility(tensordict, reward_shape).squeeze(-1)  # [*B, n]
         # mean over agents (eq. 3 and the entropy bonus), [*B]
         per_sample = -(log_prob * weight).mean(-1) - self.entropy_coeff * entropy.mean(-1)

@@ -33,7 +33,7 @@ from torchrl.objectives import LossModule
 from torchrl.objectives.utils import ValueEstimators
 
 from .damac import _check_coeff
-from .utils import make_td0_estimator, reward_and_flags, td0_target
+from .utils import make_td0_estimator, next_entries, reward_and_flags, td0_target
 
 __all__ = ["MADDPGLoss", "straight_through_gumbel"]
 
@@ -64,7 +64,8 @@ class MADDPGLoss(LossModule):
         reduction: ``"mean"`` (default), ``"sum"`` or ``"none"`` (per-sample losses ``[*B]``) over the batch.
 
     Outputs (``forward``): ``loss_actor``, ``loss_qvalue`` and the detached diagnostics ``td_error``
-    (mean ``|Q - y|``), ``q_mean``, ``target_mean``.
+    (mean ``|Q - y|``), ``q_mean``, ``target_mean`` and ``entropy`` (of ``softmax(logits_i)``, the policy
+    that the Gumbel samples are drawn from).
     """
 
     @dataclass
@@ -92,7 +93,7 @@ class MADDPGLoss(LossModule):
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
     default_value_estimator = ValueEstimators.TD0
-    out_keys = ["loss_actor", "loss_qvalue", "td_error", "q_mean", "target_mean"]
+    out_keys = ["loss_actor", "loss_qvalue", "td_error", "q_mean", "target_mean", "entropy"]
 
     actor_network: TensorDictModule
     actor_network_params: TensorDictParams
@@ -150,7 +151,8 @@ class MADDPGLoss(LossModule):
     def qvalue_loss(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         keys = self.tensor_keys
         reward, done, terminated = reward_and_flags(tensordict, keys, "MADDPGLoss")  # [*B, n, 1] each
-        next_td = tensordict.get("next")
+        next_td = next_entries(tensordict, [*self.actor_network.in_keys, *(
+            k for k in self.qvalue_network.in_keys if k != keys.joint_action)], "MADDPGLoss")
         with torch.no_grad():
             next_actions = _greedy_one_hot(self._logits(next_td, self.target_actor_network_params))  # [*B, n, A]
             next_q = self._q(next_td, self._same_for_every_row(next_actions), self.target_qvalue_network_params)
@@ -171,12 +173,16 @@ class MADDPGLoss(LossModule):
         joint = own * sampled.unsqueeze(-3) + (1 - own) * greedy.unsqueeze(-3)
         q = self._q(tensordict, joint.reshape(*batch, n, n * A), self.qvalue_network_params.detach())
         per_sample = (-q.squeeze(-1) + self.logits_reg_coeff * logits.pow(2).mean(-1)).mean(-1)  # [*B]
-        return self._reduce_loss(per_sample, tensordict=tensordict), {}
+        with torch.no_grad():  # H(softmax(logits_i)), the policy the Gumbel samples are drawn from: [*B, n]
+            log_pi = logits.log_softmax(-1)
+            entropy = -(log_pi.exp() * log_pi).sum(-1)
+        return self._reduce_loss(per_sample, tensordict=tensordict), {"entropy": entropy}
 
     @dispatch
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         loss_qvalue, meta = self.qvalue_loss(tensordict)
-        loss_actor, _ = self.actor_loss(tensordict)
+        loss_actor, actor_meta = self.actor_loss(tensordict)
         return TensorDict({"loss_actor": loss_actor, "loss_qvalue": loss_qvalue,
                            "td_error": meta["td_error"].abs().mean(), "q_mean": meta["q"].mean(),
-                           "target_mean": meta["target"].mean()}, batch_size=[])
+                           "target_mean": meta["target"].mean(), "entropy": actor_meta["entropy"].mean()},
+                          batch_size=[])

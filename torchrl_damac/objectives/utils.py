@@ -10,8 +10,8 @@ from tensordict.utils import unravel_key
 from torchrl.objectives import SoftUpdate
 from torchrl.objectives.utils import ValueEstimators, dispatch_value_estimator
 
-__all__ = ["ForeachSoftUpdate", "expand_to_agents", "make_td0_estimator", "params_in_module", "reward_and_flags",
-           "td0_target"]
+__all__ = ["ForeachSoftUpdate", "expand_to_agents", "make_td0_estimator", "next_entries", "next_reward",
+           "params_in_module", "reward_and_flags", "td0_target"]
 
 
 def params_in_module(params: TensorDictBase, module: torch.nn.Module, leaves_cache: dict | None = None):
@@ -99,10 +99,22 @@ def expand_to_agents(flag: torch.Tensor, shape: torch.Size, name: str = "flag") 
     )
 
 
+def next_reward(tensordict: TensorDictBase, keys, loss_name: str) -> torch.Tensor:
+    """The reward under ``("next", keys.reward)``, or a ``KeyError`` naming that key and ``set_keys``."""
+    reward = tensordict.get(("next", keys.reward), None)
+    if reward is None:
+        raise KeyError(
+            f"{loss_name} needs the per-agent reward [*B, n, 1] under {unravel_key(('next', keys.reward))}, "
+            "which the batch lacks; point loss.set_keys(reward=...) at the batch's reward key (read under "
+            "'next')"
+        )
+    return reward
+
+
 def reward_and_flags(tensordict: TensorDictBase, keys, loss_name: str):
     """``r_i`` ``[*B, n, 1]`` and done/terminated expanded from ``[*B, 1]`` to ``[*B, n, 1]``, read under
     ``"next"`` at ``keys.reward``, ``keys.done`` (optional: ``terminated`` when absent) and ``keys.terminated``."""
-    reward = tensordict.get(("next", keys.reward))
+    reward = next_reward(tensordict, keys, loss_name)
     terminated = tensordict.get(("next", keys.terminated), None)
     if terminated is None:
         raise KeyError(
@@ -113,6 +125,19 @@ def reward_and_flags(tensordict: TensorDictBase, keys, loss_name: str):
     done = tensordict.get(("next", keys.done), None)
     done = terminated if done is None else expand_to_agents(done, reward.shape, "done")
     return reward, done, terminated
+
+
+def next_entries(tensordict: TensorDictBase, in_keys, loss_name: str) -> TensorDictBase:
+    """``tensordict["next"]``, after checking that it holds every key of ``in_keys`` (what a loss's networks
+    read at the next step); a missing one is a ``KeyError`` naming the full key, ``("next", ...)``."""
+    next_td = tensordict.get("next", None)
+    for key in in_keys:
+        if next_td is None or next_td.get(key, None) is None:
+            raise KeyError(
+                f"{loss_name} needs {unravel_key(('next', key))} in the batch, which lacks it: its networks "
+                f"read {unravel_key(key)} at the next step too (collected transitions hold it under 'next')"
+            )
+    return next_td
 
 
 def td0_target(loss, reward: torch.Tensor, done: torch.Tensor, terminated: torch.Tensor,

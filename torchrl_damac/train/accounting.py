@@ -18,8 +18,12 @@ def _mean(values: list):
     return float(np.mean([float(v) for v in values]))
 
 TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
-                 "loss_actor", "loss_qvalue", "td_error", "advantage", "entropy", "wall_time")
-# entropy: mean policy entropy over the batch; near 0 means the policies have collapsed to one action
+                 "loss_actor", "loss_qvalue", "td_error", "q_mean", "value_mean", "target_mean", "advantage_abs",
+                 "advantage_std", "entropy", "wall_time")
+# the update's diagnostics (algorithms.base.update_diagnostics says what each is), averaged over the updates
+# of the batch that ended the episode: q_mean is a Q critic's value at the buffer's actions, value_mean a state
+# value's (MAPPO), target_mean the critic's regression target; entropy near 0 means the policies have collapsed onto one action;
+# advantage_abs and advantage_std give the advantage's scale (its mean is about 0 by construction)
 
 
 class EpisodeAccounting:
