@@ -13,5 +13,5 @@ env:
 train:
   episodes: 1600        # the quick budget's 400 is too few to reach goals
   eval_every: 100
-  checkpoint_every: 400
+  checkpoint_every: 100  # a run killed (kill -9) loses at most 100 episodes; SIGTERM loses none
   threads: 2            # one run alone on two cores: both for the updates

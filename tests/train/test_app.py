@@ -138,7 +138,8 @@ def test_resume_equals_unbroken_run(tmp_path):
 def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     """Kill the app with SIGKILL after its first checkpoint; the resumed run ends as the unbroken one."""
     overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
-    overrides += ["train.episodes=24", "train.checkpoint_every=4", "logger=csv"]
+    # algo=damac: the app's bare default (the Quick start) would otherwise differ from compose_cfg's
+    overrides += ["algo=damac", "train.episodes=24", "train.checkpoint_every=4", "logger=csv"]
     unbroken = tmp_path / "unbroken"
     run(to_run_config(compose_cfg(overrides)), unbroken)
 

@@ -1,6 +1,7 @@
 """`env=custom`: training on an ASCII map file from the app, and its errors."""
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -40,6 +41,45 @@ def _map(tmp_path, text):
 def test_custom_map_errors_name_the_key(overrides, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("(", r"\(").replace(")", r"\)")):
         to_run_config(compose_cfg(BASE + overrides))
+
+
+@pytest.mark.parametrize("override, message", [
+    ("env.cell_size=0", r"^config env\.cell_size=0\.0 is not allowed: must be a finite number > 0"),
+    ("env.lambda_resolution=0", r"^config env\.lambda_resolution=0\.0 is not allowed: must be a finite "),
+    ("env.lambda_resolution=-1", r"^config env\.lambda_resolution=-1\.0 is not allowed: must be a finite "),
+    ("env.lambda_resolution=5", r"^config env\.lambda_resolution=5\.0 is not allowed: must be <= 1\.25"),
+    ("env.lambda_resolution=0.01", r"^config env\.lambda_resolution=0\.01 is not allowed: the lambda table "
+                                   r"would hold .* more than the 5e\+07 allowed; 0\.\d+ or coarser fits"),
+])
+def test_bad_map_cell_and_lambda_resolution_name_their_key(override, message):
+    """Each names the key a user sets (not the map file, the argument ``resolution`` or
+    ``max_table_entries``)."""
+    with pytest.raises(ValueError) as err:
+        to_run_config(compose_cfg(BASE + [override]))
+    assert re.search(message, str(err.value)), str(err.value)
+    assert "\n" not in str(err.value) and "max_table_entries" not in str(err.value)
+    assert "env.map_file" not in str(err.value)
+
+
+def test_a_run_computes_the_maps_lambda_table_once(monkeypatch):
+    """Validating the config, the training env with its transform, the evaluation env and a lambda figure
+    of the same map share one table (a 70 x 70 map's costs several seconds each time)."""
+    from torchrl_damac.domain import AStarLambda, LambdaField, fields
+    from torchrl_damac.train.builders import build_env
+
+    fields.clear_field_cache()
+    solve, calls = fields.solve_all_pairs, []
+    monkeypatch.setattr(fields, "solve_all_pairs",
+                        lambda *a, **kw: calls.append(a[0].shape) or solve(*a, **kw))
+    cfg = to_run_config(compose_cfg(BASE + TINY))  # validation builds the map's field
+    env, eval_env = build_env(cfg, 4, seed=0), build_env(cfg, 2, seed=1)
+    LambdaField(env.scenario, connectivity=cfg.env.lambda_connectivity,
+                floor=cfg.env.lambda_floor)  # as a lambda figure builds it
+    assert len(calls) == 1
+    lam = env.transform
+    assert isinstance(lam, AStarLambda)
+    assert lam.lambda_table.data_ptr() == eval_env.transform.lambda_table.data_ptr()
+    assert env.reset()[("agents", "lambda")].shape == (4, 2, 1)
 
 
 def test_unreachable_goal_and_unknown_character(tmp_path):

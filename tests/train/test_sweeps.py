@@ -51,6 +51,27 @@ def test_method_keys_are_checked_against_the_method_algorithm():
     check_overrides(["method=damac,maac", "algo.heads=2"])  # a sweep over methods: each run checks its own
 
 
+@pytest.mark.parametrize("launcher, plugin", [("submitit_slurm", "hydra_plugins.hydra_submitit_launcher"),
+                                             ("submitit_slurm_cpu", "hydra_plugins.hydra_submitit_launcher"),
+                                             ("ray_local", "hydra_plugins.hydra_ray_launcher")])
+def test_a_launcher_without_its_plugin_is_one_line_naming_the_extra(monkeypatch, capsys, launcher, plugin):
+    import importlib.util
+
+    from torchrl_damac.train.app import main
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == plugin else find_spec(name, *a))
+    monkeypatch.setattr(sys, "argv", ["damac-train", "-m", f"hydra/launcher={launcher}", "seed=0,1"])
+    with pytest.raises(SystemExit) as exit_:
+        main()
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.count("\n") == 1, err
+    assert err.startswith(f"damac-train: hydra/launcher={launcher} needs the Hydra plugin {plugin}")
+    assert err.rstrip().endswith('pip install "torchrl_damac[launchers]"')
+    check_overrides(["hydra/launcher=joblib", "seed=0,1"])  # an installed launcher passes
+
+
 def _app(run_dir, *overrides):
     return subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"hydra.run.dir={run_dir}", "resume=auto",
                            *TINY, *overrides], capture_output=True, text=True)

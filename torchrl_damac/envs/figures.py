@@ -55,7 +55,9 @@ def draw_layout(ax, scenario: Scenario, seed: int = 0) -> None:
     ax.set_title(f"{scenario.name}: {scenario.n_agents} agents, {scenario.max_steps} steps")
 
 
-def main(argv=None) -> Path:
+def main(argv=None) -> None:
+    """``damac-figures``: write ``scenarios.png``. Returns nothing: a console script exits with what its
+    function returns, so a returned path would be exit status 1."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs/img", help="folder for scenarios.png")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled episode start")
@@ -82,7 +84,6 @@ def main(argv=None) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     print(f"scenario layouts written to {path.resolve()}")
-    return path
 
 
 if __name__ == "__main__":

@@ -82,6 +82,19 @@ def _shrink(box: Box, r: float) -> Box:
     return (box[0] + r, box[1] + r, box[2] - r, box[3] - r)
 
 
+def _union_area(boxes) -> float:
+    """Area of the union of axis-aligned boxes (overlaps counted once), on the grid of their edges."""
+    boxes = list(boxes)
+    xs = sorted({v for b in boxes for v in (b[0], b[2])})
+    ys = sorted({v for b in boxes for v in (b[1], b[3])})
+    area = 0.0
+    for x0, x1 in zip(xs, xs[1:]):
+        for y0, y1 in zip(ys, ys[1:]):
+            if any(b[0] <= x0 and x1 <= b[2] and b[1] <= y0 and y1 <= b[3] for b in boxes):
+                area += (x1 - x0) * (y1 - y0)
+    return area
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A navigation layout with its episode rules.
@@ -182,6 +195,22 @@ class Scenario:
         """World width and height."""
         return (self.bounds[2] - self.bounds[0], self.bounds[3] - self.bounds[1])
 
+    #: the share of the spawn areas that separately drawn starts may cover: redrawing overlapping starts
+    #: (``NavigationWorld.sample_episode``, 1000 rounds) began to fail near 0.37 on bottleneck (one box)
+    #: and near 0.3 on crossing_corridor (two routes that split the agents at random); a quarter is below both
+    SPAWN_COVERAGE = 0.25
+
+    def spawn_area(self) -> float:
+        """The area of the union of every route's spawn boxes (world units squared)."""
+        return _union_area({box for route in self.routes for box in route.spawn})
+
+    def spawn_capacity(self) -> int:
+        """How many agents separate random starts fit: discs of ``agent_radius`` covering at most
+        :attr:`SPAWN_COVERAGE` of :meth:`spawn_area`."""
+        import math
+
+        return int(self.SPAWN_COVERAGE * self.spawn_area() / (math.pi * self.agent_radius ** 2))
+
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (``n_agents``, ``max_steps``, ``reward``, ...)."""
         if "reward" in changes and isinstance(changes["reward"], Mapping):
@@ -248,6 +277,9 @@ class Scenario:
         if all(ch == wall_char for row in rows for ch in row):
             raise ValueError(f"ASCII map {name!r} has no free cell")
         c = float(cell_size)
+        if not 0 < c < float("inf"):  # NaN too
+            raise ValueError(f"Scenario.from_ascii({name!r}, ...): cell_size={cell_size!r} is not allowed: "
+                             "the side of one map character must be a finite number > 0 (world units)")
         if origin is None:
             origin = (-n_cols * c / 2, -n_rows * c / 2)
         ox, oy = origin

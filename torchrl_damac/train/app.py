@@ -4,7 +4,8 @@ Hydra composes ``conf/`` (shipped inside the package as ``torchrl_damac.conf``),
 result into a :class:`RunConfig`, validates it, builds a TorchRL logger and hands both to the plain
 Python :class:`Trainer`. Examples::
 
-    damac-train                                    # DAMAC on Bottleneck, the quick budget
+    damac-train                                    # the Quick start: method=damac_quick (DAMAC that learns)
+    damac-train method=damac experiment=paper      # the paper's DAMAC and budget
     damac-train env=crossing_corridor experiment=paper seed=3
     damac-train algo.beta=0 train.episodes=200 logger=wandb
     damac-train algo=maac algo.beta=1                 # a baseline: maac | coma | maddpg | mappo (+ lambda)
@@ -53,7 +54,7 @@ def make_logger(cfg, run_dir: Path):
     """The TorchRL logger the config asks for (``None`` for ``logger=none``)."""
     from torchrl.record.loggers import CSVLogger, WandbLogger
 
-    name = f"{cfg.algo.name}_{cfg.env.name}_beta{cfg.algo.beta}_seed{cfg.seed}"
+    name = logger_name(cfg, run_dir)
     if cfg.logger.backend == "csv":
         return CSVLogger(exp_name=name, log_dir=str(run_dir / "torchrl_logs"))
     if cfg.logger.backend == "wandb":
@@ -65,6 +66,16 @@ def make_logger(cfg, run_dir: Path):
         return WandbLogger(exp_name=name, offline=cfg.logger.offline, save_dir=str(run_dir),
                            project=cfg.logger.project, id=id_file.read_text().strip())
     return None
+
+
+def logger_name(cfg, run_dir: Path) -> str:
+    """The logger's experiment name: the one the run directory's ``torchrl_logs/`` already holds, if it holds
+    one (a resumed or restarted run continues its own experiment), else one from the run's settings."""
+    logs = Path(run_dir) / "torchrl_logs"
+    existing = [p.name for p in logs.iterdir() if p.is_dir()] if logs.is_dir() else []
+    if len(existing) == 1:
+        return existing[0]
+    return f"{cfg.algo.name}_{cfg.env.name}_beta{cfg.algo.beta}_seed{cfg.seed}"
 
 
 def checkpoint_episodes(resume) -> int:
@@ -83,16 +94,51 @@ def checkpoint_episodes(resume) -> int:
     return int(state["counters"]["episodes"])
 
 
-def finished_message(cfg):
-    """For a resume whose checkpoint already holds ``train.episodes`` episodes: what to do instead."""
+#: :func:`resume_status`: the checkpoint holds all the episodes, the end-of-run files are missing
+COMPLETE = "complete"
+
+#: what a checkpoint's config must share with the run that continues it (an other run's checkpoint.pt
+#: copied into a run directory is refused naming the first that differs)
+_CHECKPOINT_IDENTITY = ("algo.name", "env.name", "env.num_envs", "env.n_agents", "train.num_seeds", "seed")
+
+
+def resume_status(cfg):
+    """What a resume has to do: ``None`` (train on), :data:`COMPLETE` (the checkpoint holds all
+    ``train.episodes`` but the run has no ``finished.json``: write the end-of-run files) or the message that
+    the run is finished. Reads only; raises ``ValueError`` (one line) for a missing, empty, damaged or other
+    run's checkpoint."""
+    import dataclasses
+
+    from .checkpoints import inspect_checkpoint
+
     if not cfg.resume:
         return None
-    done = checkpoint_episodes(cfg.resume)
-    if done < cfg.train.episodes:
-        return None
-    run_dir = Path(cfg.resume) if Path(cfg.resume).is_dir() else Path(cfg.resume).parent
-    return (f"the run at {run_dir} is finished ({done} episodes, train.episodes={cfg.train.episodes}); "
-            f"to train it further: damac-train resume={run_dir} train.episodes={2 * done}")
+    resume = Path(cfg.resume)
+    run_dir = resume if resume.is_dir() else resume.parent
+    path = resume / "checkpoint.pt" if resume.is_dir() else resume
+    marker = run_dir / FINISHED_MARKER
+    done = json.loads(marker.read_text())["episodes"] if marker.exists() else None
+    if done is not None and done >= cfg.train.episodes:
+        return (f"the run at {run_dir} is finished ({done} episodes, train.episodes={cfg.train.episodes}); "
+                f"to train it further: damac-train resume={run_dir} train.episodes={2 * done}")
+    if not path.exists() and done is not None:
+        raise ValueError(f"resume={cfg.resume!r}: a finished run of {done} episodes kept without its "
+                         f"checkpoint.pt, so it cannot be trained on to train.episodes={cfg.train.episodes}")
+    if not path.exists():
+        checkpoint_episodes(cfg.resume)  # raises, saying why
+    state = inspect_checkpoint(path, cfg.resume)
+    absent = object()
+    for key in _CHECKPOINT_IDENTITY:
+        theirs, ours = _lookup(state["config"], key, absent), _lookup(dataclasses.asdict(cfg), key)
+        if theirs is not absent and theirs != ours:  # absent: a checkpoint older than the setting
+            raise ValueError(f"resume={cfg.resume!r}: {path.name} holds {key}={theirs!r}, not this run's {ours!r}")
+    return COMPLETE if int(state["counters"]["episodes"]) >= cfg.train.episodes else None
+
+
+def finished_message(cfg):
+    """For a resume of a finished run (``finished.json`` covers ``train.episodes``): what to do instead."""
+    status = resume_status(cfg)
+    return status if status not in (None, COMPLETE) else None
 
 
 def run(cfg, run_dir) -> dict:
@@ -104,13 +150,20 @@ def run(cfg, run_dir) -> dict:
     from .loop import Trainer
 
     run_dir = Path(run_dir)
+    status = resume_status(cfg)
     if cfg.resume:
         resumed = Path(cfg.resume)
         run_dir = resumed if resumed.is_dir() else resumed.parent
-        finished = finished_message(cfg)
-        if finished:
-            print(f"damac-train: {finished}", file=sys.stderr)
+        if status not in (None, COMPLETE):
+            print(f"damac-train: {status}", file=sys.stderr)
             return {}
+    if status == COMPLETE:  # killed after its last checkpoint: write what the end of the run writes
+        trainer = Trainer(dataclasses.replace(cfg, resume=None), run_dir)
+        trainer.load_checkpoint(cfg.resume)
+        print(f"damac-train: {run_dir} holds all {trainer.counters['episodes']} episodes but not its end-of-run "
+              "files: writing them", file=sys.stderr)
+        trainer.finish()
+        return {}
     run_dir.mkdir(parents=True, exist_ok=True)
     OmegaConf.save(OmegaConf.structured(cfg), run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
     if cfg.train.num_seeds == 1:
@@ -125,7 +178,7 @@ def run(cfg, run_dir) -> dict:
     trainer = Trainer(dataclasses.replace(cfg, resume=None), run_dir, logger=logger)
     d = trainer.algorithm.describe()
     print(f"{d['algorithm']} ({d['learns']}, {d['loss']}, networks {d['networks']}; lambda: {d['lambda']}, "
-          f"beta={d['beta']}; {d['schedule']})")
+          f"beta={d['beta']}; {with_values(d['schedule'], cfg)})")
     if cfg.resume:
         trainer.load_checkpoint(cfg.resume)
     try:
@@ -140,6 +193,22 @@ def run(cfg, run_dir) -> dict:
                "rollout": "   rollout.gif", "none": ""}[cfg.train.figures]
     print(f"run directory: {run_dir.resolve()}{where}\n  metrics: train.csv, eval.csv{figures}   checkpoint: checkpoint.pt")
     return result
+
+
+def with_values(text: str, cfg) -> str:
+    """``text`` with every config key it names (``train.updates_per_cycle``, ``env.num_envs``...) replaced
+    by the key's value in ``cfg``: the banner prints what the run does, not where to set it."""
+    import re
+
+    def value(match):
+        node = cfg
+        for part in match.group(0).split("."):
+            if not hasattr(node, part):
+                return match.group(0)
+            node = getattr(node, part)
+        return str(node)
+
+    return re.sub(r"\b(?:train|env|algo|logger)\.[A-Za-z_]+\b", value, text)
 
 
 def resumed_config(resume: str, overrides=()):
@@ -167,9 +236,26 @@ def resumed_config(resume: str, overrides=()):
             )
     cfg = OmegaConf.load(saved)
     extra = [o.lstrip("+") for o in overrides if not o.startswith(("resume=", "hydra.", "hydra/"))]
+    before = OmegaConf.to_container(_with_schema_defaults(cfg))
     cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(extra))
+    after = OmegaConf.to_container(_with_schema_defaults(cfg))
+    for override in extra:
+        key = override.split("=", 1)[0]
+        if _fixed_on_resume(key) and _lookup(after, key) != _lookup(before, key):
+            raise ValueError(f"config {key}={_lookup(after, key)!r} is not allowed on resume: the run has "
+                             f"{_lookup(before, key)!r}")
     cfg.resume = str(resume)
     return to_run_config(cfg)
+
+
+#: what defines a run (its directory's name: env, algorithm, beta, seed) or the shapes its checkpoint holds:
+#: a resume keeps them (``env.*`` is the task, all of it but the speed option ``env.compile_step``)
+_FIXED_ON_RESUME = ("seed", "algo.name", "algo.beta", "algo.hidden", "algo.depth", "algo.share_params",
+                    "train.num_seeds", "train.buffer_size")
+
+
+def _fixed_on_resume(key: str) -> bool:
+    return key in _FIXED_ON_RESUME or (key.startswith("env.") and key != "env.compile_step")
 
 
 def to_run_config_without_resume(dict_config):
@@ -196,7 +282,7 @@ def auto_resumed_config(cfg, run_dir: Path):
 
     from omegaconf import OmegaConf
 
-    from .tables import CsvTable
+    from .tables import CsvTable, clear_logger_files
 
     run_dir = Path(run_dir)
     has_checkpoint = (run_dir / "checkpoint.pt").exists()
@@ -214,6 +300,7 @@ def auto_resumed_config(cfg, run_dir: Path):
             for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
                 if (directory / name).exists():
                     CsvTable.clear(directory / name)
+            clear_logger_files(directory)  # the logger's copies of those rows too
         return cfg
     saved = OmegaConf.to_container(_with_schema_defaults(OmegaConf.load(run_dir / "config.yaml")))
     now = OmegaConf.to_container(OmegaConf.structured(cfg))
@@ -256,10 +343,10 @@ def _flat_keys(tree: dict, prefix: str = "") -> set:
     return keys
 
 
-def _lookup(tree: dict, dotted: str):
+def _lookup(tree: dict, dotted: str, missing=None):
     for part in dotted.split("."):
         if not isinstance(tree, dict) or part not in tree:
-            return None
+            return missing
         tree = tree[part]
     return tree
 
@@ -277,7 +364,7 @@ def _hydra_entry(dict_config) -> None:
             cfg = resumed_config(dict_config.resume, hydra_cfg.overrides.task)
         else:
             cfg = to_run_config(dict_config)
-        finished = finished_message(cfg)
+        finished = finished_message(cfg)  # reads the checkpoint: a damaged or other run's one fails here
     except (ValueError, OmegaConfBaseException) as err:
         _remove_if_only_hydras(Path(hydra_cfg.runtime.output_dir), hydra_cfg.job.name)
         message = str(err).splitlines()[0] if isinstance(err, OmegaConfBaseException) else str(err)
@@ -287,7 +374,13 @@ def _hydra_entry(dict_config) -> None:
         _remove_if_only_hydras(output_dir, hydra_cfg.job.name)
         print(f"damac-train: {finished}", file=sys.stderr)
         return
-    run(cfg, output_dir)
+    from .loop import TrainingInterrupted
+
+    try:
+        run(cfg, output_dir)
+    except TrainingInterrupted as err:  # SIGTERM (a cluster's time limit): the checkpoint is saved
+        print(f"damac-train: {err}", file=sys.stderr)
+        sys.exit(err.exit_code)
 
 
 def _remove_if_only_hydras(output_dir: Path, job_name: str) -> None:
@@ -307,6 +400,30 @@ def _remove_if_only_hydras(output_dir: Path, job_name: str) -> None:
             parent.rmdir()
 
 
+#: the Hydra launchers of the ``[launchers]`` extra: the option's prefix and the plugin module it needs
+_LAUNCHER_PLUGINS = {"submitit_": "hydra_plugins.hydra_submitit_launcher",
+                     "ray_": "hydra_plugins.hydra_ray_launcher"}
+
+
+def check_launcher(overrides) -> None:
+    """Raise ``ValueError`` for ``hydra/launcher=submitit_*`` or ``ray_*`` whose Hydra plugin is not installed
+    (Hydra's own message spans several lines and does not say what to install)."""
+    from importlib.util import find_spec
+
+    for override in overrides:
+        key, _, value = override.lstrip("+~").partition("=")
+        for prefix, module in _LAUNCHER_PLUGINS.items():
+            if key != "hydra/launcher" or not value.startswith(prefix):
+                continue
+            try:
+                installed = find_spec(module) is not None
+            except ModuleNotFoundError:  # no hydra_plugins package at all
+                installed = False
+            if not installed:
+                raise ValueError(f"hydra/launcher={value} needs the Hydra plugin {module}, which is not "
+                                 'installed: pip install "torchrl_damac[launchers]"')
+
+
 def check_overrides(overrides) -> None:
     """Raise ``ValueError`` for a command-line key the config does not have, or a group option that
     does not exist, naming what is allowed (Hydra's own message spans several lines)."""
@@ -315,6 +432,7 @@ def check_overrides(overrides) -> None:
 
     from .config import ALGORITHMS, RunConfig, config_class
 
+    check_launcher(overrides)
     algo_name = "damac"  # the algorithm whose algo.* keys are checked; None for a sweep over several
     for override in overrides:
         group, _, options = override.lstrip("+").partition("=")
@@ -388,12 +506,40 @@ def _check_scalar(key: str, value: str, annotation) -> None:
                              + (" or null" if optional else "")) from None
 
 
+#: what ``damac-train`` trains when its command line chooses no method, algorithm, experiment or resume
+DEFAULT_METHOD = "damac_quick"
+#: the command-line groups and keys that choose what runs; naming any of them turns the default off
+_CHOOSERS = ("method", "algo", "experiment", "resume")
+
+
+def with_default_method(overrides) -> tuple[list, str | None]:
+    """``overrides`` with ``method=damac_quick`` added when they choose none of ``method``, ``algo``,
+    ``experiment`` or ``resume``, and the line that says so (``None`` when nothing was added).
+
+    The bare app then trains the Quick start, which reaches its goals at its budget; the paper's DAMAC is
+    ``method=damac`` (with ``experiment=paper``, the paper's budget). Algorithm defaults alone
+    (``algo=damac`` at the quick budget) collapse onto one action (``benchmarks/RESULTS.md``).
+    """
+    keys = {o.lstrip("+~").split("=", 1)[0] for o in overrides if not o.startswith("-")}
+    if keys & set(_CHOOSERS) or any(o in ("-h", "--help", "--hydra-help") for o in overrides):
+        return list(overrides), None
+    message = (f"damac-train: no method= given, so the Quick start: method={DEFAULT_METHOD} (DAMAC with an "
+               "entropy bonus of 0.01, beta 2, lambda floor 0, 1600 episodes; conf/method/damac_quick.yaml). "
+               "The paper's DAMAC: damac-train method=damac experiment=paper")
+    # beside the other overrides (Hydra reads them as one run of positional arguments, flags before or after)
+    at = next((k for k, o in enumerate(overrides) if "=" in o and not o.startswith("-")), len(overrides))
+    return [*overrides[:at], f"method={DEFAULT_METHOD}", *overrides[at:]], message
+
+
 def main() -> None:
     """Console entry point."""
     import hydra
 
     from .config import register_configs
 
+    sys.argv[1:], message = with_default_method(sys.argv[1:])
+    if message:
+        print(message, flush=True)
     try:
         check_overrides(sys.argv[1:])
     except ValueError as err:

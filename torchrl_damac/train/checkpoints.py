@@ -6,7 +6,11 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["buffer_state", "read_checkpoint", "restore_buffer", "write_checkpoint"]
+__all__ = ["CHECKPOINT_KEYS", "buffer_state", "inspect_checkpoint", "read_checkpoint", "restore_buffer",
+           "write_checkpoint"]
+
+#: what every checkpoint of the Trainer holds (``Trainer.save_checkpoint``)
+CHECKPOINT_KEYS = ("config", "counters", "loss", "optimisers", "env", "torch_rng")
 
 
 def write_checkpoint(state: dict, path: Path) -> Path:
@@ -26,6 +30,24 @@ def read_checkpoint(path, *, mmap: bool = False) -> dict:
         raise FileNotFoundError(f"resume={str(path)!r}: no checkpoint there (expected a run directory "
                                 f"holding checkpoint.pt, or the file itself)")
     return torch.load(path, weights_only=False, mmap=mmap, map_location="cpu" if mmap else None)
+
+
+def inspect_checkpoint(path, resume=None) -> dict:
+    """The state in the checkpoint file ``path``, read lazily (memory-mapped), or ``ValueError`` in one line
+    when it is empty, damaged or not a checkpoint of the Trainer; nothing is written or removed."""
+    path = Path(path)
+    where = f"resume={str(resume if resume is not None else path)!r}: {path.name}"
+    remedy = "restore a copy, or delete it"
+    if path.stat().st_size == 0:
+        raise ValueError(f"{where} is empty: {remedy}")
+    try:
+        state = torch.load(path, mmap=True, weights_only=False, map_location="cpu")
+    except Exception as err:  # a damaged zip, a truncated pickle, another format: torch names it in many ways
+        raise ValueError(f"{where} is damaged ({type(err).__name__}): {remedy}") from None
+    missing = [k for k in CHECKPOINT_KEYS if not isinstance(state, dict) or k not in state]
+    if missing:
+        raise ValueError(f"{where} is not damac-train's (no {missing[0]!r}): {remedy}")
+    return state
 
 
 def buffer_state(buffer):

@@ -12,6 +12,7 @@ Everything below ``train/`` takes these dataclasses, so a run can be configured 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import List, Optional
 
@@ -116,6 +117,9 @@ class RunConfig:
             bad("env.agent_radius", e.agent_radius, "must be > 0 or null")
         if e.num_envs < 1:
             bad("env.num_envs", e.num_envs, "must be >= 1")
+        if not (math.isfinite(e.cell_size) and e.cell_size > 0):
+            bad("env.cell_size", e.cell_size,
+                "must be a finite number > 0 (the side of one map character, world units)")
         if e.max_steps is not None and e.max_steps < 1:
             bad("env.max_steps", e.max_steps, "must be >= 1 or null")
         if e.integrator not in ("velocity_first", "position_first"):
@@ -168,11 +172,27 @@ class RunConfig:
         """Build the scenario and its lambda field once: a bad map, area letter, unreachable goal or
         batch length fails here, before anything is written."""
         from ..domain import LambdaField
+        from ..domain.grid import ResolutionError
         from .builders import build_scenario
 
         scenario = build_scenario(self)
-        LambdaField(scenario, self.env.lambda_resolution, self.env.lambda_connectivity,
-                    floor=self.env.lambda_floor)  # raises on a blocked or unreachable goal
+        try:  # raises on a blocked or unreachable goal, a resolution too fine or too coarse for the map
+            LambdaField(scenario, self.env.lambda_resolution, self.env.lambda_connectivity,
+                        floor=self.env.lambda_floor)
+        except ResolutionError as err:
+            value = self.env.lambda_resolution
+            shown = f"null (the map's cells, {scenario.cell_size:g})" if value is None else repr(value)
+            default = "" if value is None else "; or null, the map's own cells"
+            raise ValueError(f"config env.lambda_resolution={shown} is not allowed: {err.allowed}{default}"
+                             ) from None
+        capacity = max(scenario.spawn_capacity(), 1)  # one agent alone never needs redrawing
+        if self.env.separate_spawns and scenario.n_agents > capacity:
+            # the start sampler would fail at the first reset, after the run directory is written
+            if self.env.n_agents is None and self.env.agent_radius is not None:  # the scenario's agents, larger
+                raise ValueError(f"config env.agent_radius={self.env.agent_radius!r} is not allowed: "
+                                 f"{scenario.name}'s spawn areas fit {capacity} such agents, not {scenario.n_agents}")
+            raise ValueError(f"config env.n_agents={scenario.n_agents} is not allowed: must be <= {capacity} (what "
+                             f"{scenario.name}'s spawn areas fit)")
         steps = self.train.steps_per_batch
         if steps is not None and scenario.max_steps % steps:
             divisors = [d for d in range(1, min(scenario.max_steps, 50) + 1) if scenario.max_steps % d == 0]

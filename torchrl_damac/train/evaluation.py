@@ -1,6 +1,7 @@
 """Greedy evaluation on fixed seeds, the same for every algorithm: metrics, heatmap positions, the GIF."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +60,11 @@ def write_rollout_gif(scenario, data: TensorDictBase, path: Path, frames: int = 
     positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
     goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
     images = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy(), every=max(1, steps // frames))
-    return write_gif(images, path)
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # a kill mid-write leaves no half GIF
+    write_gif(images, tmp)
+    os.replace(tmp, path)
+    return path
 
 
 def heatmap_positions(data: TensorDictBase, episodes: int) -> np.ndarray:

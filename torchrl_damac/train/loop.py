@@ -26,6 +26,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -47,7 +51,36 @@ from .evaluation import EVAL_COLUMNS, evaluation_summary, greedy_rollout, heatma
 from .replicas import ReplicaRecords, build_replica_buffer, replica_seeds, seed_replica_parameters
 from .tables import rewind_logger
 
-__all__ = ["Trainer", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
+__all__ = ["Trainer", "TrainingInterrupted", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
+
+
+class TrainingInterrupted(Exception):
+    """SIGTERM (a cluster's time limit) stopped :meth:`Trainer.train` at the end of the episodes in progress,
+    after it saved a checkpoint: ``resume`` continues exactly. The app exits with :attr:`exit_code`."""
+
+    exit_code = 128 + signal.SIGTERM  # the shell's code for a process ended by SIGTERM
+
+
+class _StopOnSigterm:
+    """While active, SIGTERM sets :attr:`requested` instead of ending the process (main thread only:
+    elsewhere Python cannot install handlers, and SIGTERM keeps its default)."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGTERM, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.requested = True
+
+    def __exit__(self, *exc):
+        if self._previous is not None:
+            signal.signal(signal.SIGTERM, self._previous)
+        return False
 
 
 class Trainer:
@@ -318,9 +351,47 @@ class Trainer:
             record.eval_table.append(metrics)
         return results[0][0]
 
+    def planned_episodes(self) -> int:
+        """The episodes the run trains: ``train.episodes`` rounded up to whole batches of ``env.num_envs``
+        (the parallel rollouts end their episodes together)."""
+        envs = self.cfg.env.num_envs
+        return -(-self.cfg.train.episodes // envs) * envs
+
+    def start_notes(self) -> list[str]:
+        """One-line notes for the start of :meth:`train`, from the config and the counters: a budget that is
+        not what ``train.episodes`` says, and an off-policy run whose replay never allows an update."""
+        t, envs, notes = self.cfg.train, self.cfg.env.num_envs, []
+        planned = self.planned_episodes()
+        if planned != t.episodes:
+            notes.append(f"damac-train: train.episodes={t.episodes} trains {planned}: episodes end in batches of "
+                         f"env.num_envs={envs} (use a multiple of {envs})")
+        steps = (planned - self.counters["episodes"]) // envs * self.scenario.max_steps  # parallel steps to go
+        if self.algorithm.on_policy or steps <= 0 or self.counters["updates"]:
+            return notes
+        shape = (self.num_replicas * envs, steps)
+        if self._update_cycles_due(self.counters["env_steps"], len(self.buffer), shape) == 0:
+            collected = min(len(self.buffer) + steps * envs, t.buffer_size)
+            if collected < t.batch_size:
+                why = f"train.batch_size={t.batch_size} > the {collected} transitions it collects"
+            else:
+                why = (f"train.steps_per_update={t.steps_per_update}: no cycle falls after the buffer holds one "
+                       "batch")
+            notes.append(f"damac-train: warning: this run makes no update: {why}")
+        return notes
+
     def train(self) -> dict:
-        """Run until ``train.episodes`` episodes; returns the last evaluation's metrics."""
+        """Run until ``train.episodes`` episodes (rounded up to whole batches of ``env.num_envs``); returns the
+        last evaluation's metrics.
+
+        On SIGTERM it finishes the episodes in progress, saves a checkpoint and raises
+        :class:`TrainingInterrupted` (the end-of-run files are then left to the resumed run).
+        """
         cfg, t = self.cfg, self.cfg.train
+        if self.counters["episodes"] >= t.episodes:  # a checkpoint that holds them all: only the end is left
+            self.finish()
+            return {}
+        for note in self.start_notes():
+            print(note, file=sys.stderr, flush=True)
         learn = self._learn_on_policy if self.algorithm.on_policy else self._learn_off_policy
         collector = Collector(
             self.env, self.actor, frames_per_batch=self.env.batch_size[0] * self.steps_per_batch, total_frames=-1,
@@ -336,7 +407,9 @@ class Trainer:
             last_eval = self._record_evaluation()
         self.algorithm.set_env_steps(self.counters["env_steps"])
         it = iter(collector)
+        stop = _StopOnSigterm()
         try:
+            stop.__enter__()
             while self.counters["episodes"] < t.episodes:
                 with torch.no_grad():
                     batch = next(it)
@@ -363,24 +436,39 @@ class Trainer:
                 if finished or (t.eval_every and episodes >= next_eval):
                     last_eval = self._record_evaluation()
                     next_eval = self._next_multiple(t.eval_every)
-                if finished or (t.checkpoint_every and episodes >= next_ckpt):
+                saved = finished or (t.checkpoint_every and episodes >= next_ckpt)
+                if saved:
                     self.save_checkpoint()
                     next_ckpt = self._next_multiple(t.checkpoint_every)
+                if stop.requested:  # SIGTERM: a safe point (episodes just ended, as at every checkpoint)
+                    if not saved:
+                        self.save_checkpoint()
+                    raise TrainingInterrupted(
+                        f"SIGTERM: stopped after episode {episodes} of {self.planned_episodes()}, checkpoint saved;"
+                        f" continue with resume={self.run_dir} (or resume=auto)")
         finally:
+            stop.__exit__()
             progress.close()
             collector.shutdown()
-        self.write_figures()
-        if self.counters["episodes"] >= t.episodes:
-            self._write_finished_marker()
+        self.finish()
         return last_eval or {}
 
+    def finish(self) -> None:
+        """The end-of-run files: the figures, then ``finished.json`` (last, so that a run killed in between
+        has none and a resume writes them again). Idempotent: a second call writes the same files."""
+        self.write_figures()
+        if self.counters["episodes"] >= self.cfg.train.episodes:
+            self._write_finished_marker()
+
     def _write_finished_marker(self) -> None:
-        """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or not)."""
+        """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or not);
+        each replica's first, the run directory's last, each written atomically."""
         from .app import FINISHED_MARKER
 
         done = {k: self.counters[k] for k in ("episodes", "env_steps", "updates") if k in self.counters}
-        for run_dir in {self.run_dir, *(r.run_dir for r in self.records)}:
-            (run_dir / FINISHED_MARKER).write_text(json.dumps(done) + "\n")
+        replica_dirs = [r.run_dir for r in self.records if r.run_dir != self.run_dir]
+        for run_dir in [*replica_dirs, self.run_dir]:
+            _write_atomically(run_dir / FINISHED_MARKER, lambda path: path.write_text(json.dumps(done) + "\n"))
 
     def _next_multiple(self, every: int) -> int:
         if not every:
@@ -401,16 +489,16 @@ class Trainer:
         """Per replica: ``reward_curve.png`` and ``heatmaps.png`` (first, middle and last evaluation)."""
         for record in self.records:
             title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={record.seed}"
-            plot_reward_curve(record.train_table.read(), record.eval_table.read(), record.run_dir / "reward_curve.png",
-                              title)
+            _write_atomically(record.run_dir / "reward_curve.png", lambda path: plot_reward_curve(
+                record.train_table.read(), record.eval_table.read(), path, title))
             files = sorted((record.run_dir / "trajectories").glob("eval_*.npy"))
             if files:
                 stages = heatmap_stages(len(files))
                 note = "" if len(stages) == 3 else (
                     f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
                 labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
-                plot_heatmaps(self.scenario, [np.load(files[k]) for _, k in stages], labels,
-                              record.run_dir / "heatmaps.png", note=note)
+                _write_atomically(record.run_dir / "heatmaps.png", lambda path: plot_heatmaps(
+                    self.scenario, [np.load(files[k]) for _, k in stages], labels, path, note=note))
 
     @torch.no_grad()
     def write_rollout_gif(self, path=None, frames: int = 100) -> Path:
@@ -420,6 +508,16 @@ class Trainer:
         paths = [write_rollout_gif(self.scenario, part, path or record.run_dir / "rollout.gif", frames)
                  for record, part in zip(self.records, self._replica_parts(data))]
         return paths[0]
+
+
+def _write_atomically(path: Path, write) -> Path:
+    """``write(tmp)`` into a temporary file beside ``path`` (same suffix: the format follows it), then
+    rename it onto ``path``: a run killed meanwhile leaves the previous file or none, never half of one."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
+    write(tmp)
+    os.replace(tmp, path)
+    return path
 
 
 def _progress(enabled: bool, total: int, initial: int, desc: str):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CsvTable", "rewind_logger"]
+__all__ = ["CsvTable", "clear_logger_files", "rewind_logger"]
 
 
 class CsvTable:
@@ -91,3 +91,14 @@ def rewind_logger(logger, episode: int, logged_through: int) -> int:
             os.replace(tmp, path)
         return episode
     return max(episode, logged_through)
+
+
+def clear_logger_files(run_dir) -> None:
+    """A run that starts again from scratch in ``run_dir`` (killed before its first checkpoint): empty the
+    TorchRL CSVLogger's scalar files under ``run_dir/torchrl_logs`` (the fresh run logs every step again,
+    so none is held twice) and forget the wandb run id (a new wandb run, which takes steps from 0 again)."""
+    logs = Path(run_dir) / "torchrl_logs"
+    for path in sorted(logs.rglob("*.csv")) if logs.is_dir() else ():
+        if "scalars" in path.relative_to(logs).parts:
+            path.write_text("")
+    (Path(run_dir) / "wandb_id.txt").unlink(missing_ok=True)
