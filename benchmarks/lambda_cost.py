@@ -26,6 +26,7 @@ from torchrl.envs import TransformedEnv
 
 from torchrl_damac import get_scenario, make_env
 from torchrl_damac.domain import AStarLambda
+from torchrl_damac.domain.fields import clear_field_cache
 
 SCENARIOS = ("bottleneck", "crossing_corridor")
 
@@ -49,6 +50,7 @@ def time_call(transform, next_td, steps: int) -> float:
 def time_build(scenario, resolution, repeats: int) -> tuple[float, int]:
     times, n_free = [], 0
     for _ in range(repeats):
+        clear_field_cache()  # time the computation, not LambdaField's cache of it
         start = time.perf_counter()
         transform = AStarLambda(scenario, resolution=resolution)
         times.append(time.perf_counter() - start)

@@ -69,3 +69,24 @@ def test_gif_holds_the_episode_drawn_by_the_renderer(tmp_path):
     assert (last == AGENT_COLOURS[0]).all(-1).any()  # agent 0 is drawn in its colour
     with pytest.raises(ValueError, match="positions and goals must both be"):
         episode_frames(scenario, positions[0], goals[0])
+
+
+def test_gif_frames_carry_a_step_counter_on_every_frame():
+    """Agents standing still: consecutive frames differ only in the counter's corner, "step t / T"."""
+    scenario = get_scenario("bottleneck")
+    T = 12
+    positions = np.repeat(np.array([[-1.0, 1.0], [0.0, 1.0], [1.0, 1.0]])[None], T + 1, axis=0)
+    goals = np.repeat(np.array([[-1.0, -1.0], [0.0, -1.0], [1.0, -1.0]])[None], T + 1, axis=0)
+    frames = episode_frames(scenario, positions, goals, every=3)  # steps 0, 3, 6, 9, 12
+    assert frames.shape[0] == 5
+    H, W = frames.shape[1:3]
+    corner = (slice(0, H // 8), slice(0, W // 2))
+    for a, b in zip(frames[:-1], frames[1:]):
+        changed = (a != b).any(-1)
+        assert changed[corner].any()  # the counter moved on
+        changed[corner] = False
+        assert not changed.any()  # nothing else did
+    white = (frames[:, corner[0], corner[1]] == 255).all(-1)
+    assert white.any(axis=(1, 2)).all()  # white text on every frame
+    plain = episode_frames(scenario, positions, goals, every=3, counter=False)
+    assert (plain[0] == plain[-1]).all()

@@ -1,5 +1,6 @@
 """Cost-to-go tables and lambda against hand-made numbers and a networkx reference; bad scenarios."""
 import math
+import re
 
 import networkx as nx
 import numpy as np
@@ -282,6 +283,17 @@ def test_table_memory_guard():
         LambdaField(get_scenario("bottleneck"), resolution=0.01)
     with pytest.raises(ValueError, match="n_free\\^2"):
         LambdaField(ascii_scenario(ROOM), max_table_entries=10)
+
+
+def test_a_table_too_large_names_the_arguments_and_a_resolution_that_fits():
+    scenario = get_scenario("bottleneck")
+    with pytest.raises(ValueError) as err:
+        LambdaField(scenario, resolution=0.02, max_table_entries=10_000)
+    message = str(err.value)
+    assert "\n" not in message and "resolution=" in message and "max_table_entries=" in message
+    fit = float(re.search(r"\(([0-9.]+) or coarser fits", message).group(1))
+    assert fit > 0.02 and rasterise(scenario, fit).n_free ** 2 <= 10_000  # the suggestion fits
+    LambdaField(scenario, resolution=fit, max_table_entries=10_000)
 
 
 def test_user_solver_orientation_is_cost_to_go():

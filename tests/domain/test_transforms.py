@@ -181,3 +181,26 @@ def test_bad_lookup_shapes():
     transform = AStarLambda("bottleneck")
     with pytest.raises(ValueError, match=r"must both have shape \[\*B, n, 2\]"):
         transform.lookup(torch.zeros(2, 3, 2), torch.zeros(2, 3, 3))
+
+
+@pytest.mark.parametrize("attach", ["TransformedEnv", "append_transform", "Compose"])
+def test_a_transform_built_for_another_scenario_is_refused_naming_both(attach):
+    env = make_env("crossing_corridor", num_envs=2, seed=0)
+    lam = AStarLambda(get_scenario("bottleneck"))
+    with pytest.raises(ValueError, match=r"built for scenario 'bottleneck' .* has scenario "
+                                         r"'crossing_corridor', with other bounds .* walls"):
+        if attach == "TransformedEnv":
+            TransformedEnv(env, lam)
+        elif attach == "append_transform":
+            TransformedEnv(env).append_transform(lam)
+        else:
+            TransformedEnv(env, Compose(lam, LambdaRewardShaping(beta=1.0)))
+
+
+def test_a_transform_is_refused_on_a_layout_that_changes_lambda_and_kept_on_one_that_does_not():
+    with pytest.raises(ValueError, match=r"scenario 'bottleneck' .* agent_radius 0.075 vs 0.05"):
+        TransformedEnv(make_env("bottleneck", agent_radius=0.05), AStarLambda("bottleneck"))
+    # the agent count and episode length change no lambda value: the 3-agent transform serves 5 agents
+    env = TransformedEnv(make_env("bottleneck", num_envs=2, n_agents=5, max_steps=50),
+                         AStarLambda("bottleneck"))
+    assert env.reset()[LAM].shape == (2, 5, 1)

@@ -86,6 +86,14 @@ def test_ascii_map_errors():
         Scenario.from_ascii("no_goal", ["####", "#SS#", "####"], **kw)
 
 
+@pytest.mark.parametrize("bad", [0, -0.25, float("nan"), float("inf")])
+def test_ascii_map_cell_size_is_named(bad):
+    with pytest.raises(ValueError, match=r"cell_size=.* is not allowed: the side of one map character must "
+                                         r"be a finite number > 0"):
+        Scenario.from_ascii("room", ["####", "#SG#", "####"], routes=[("S", "G")], n_agents=1,
+                            agent_radius=0.05, max_steps=10, cell_size=bad)
+
+
 def test_unknown_options():
     with pytest.raises(ValueError, match=r"unknown option\(s\) \['speed'\] for make_env"):
         make_env("bottleneck", speed=3)

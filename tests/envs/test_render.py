@@ -5,7 +5,7 @@ import torch
 from torchrl.envs import TransformedEnv
 from torchrl.record import PixelRenderTransform
 
-from torchrl_damac import make_env
+from torchrl_damac import get_scenario, make_env
 from torchrl_damac.envs.render import AGENT_COLOURS
 
 
@@ -28,10 +28,12 @@ def test_render_frames(name):
     wall_colours = {tuple(frames[0][pixel(env.scenario, (b[0] + b[2]) / 2, (b[1] + b[3]) / 2, ppu)])
                     for b in env.scenario.wall_boxes}
     assert len(wall_colours) == 1
-    # each agent's centre shows its colour, in every env
-    pos = td["agents", "position"].numpy()
+    # each agent's centre shows its colour, in every env (unless a goal, drawn above the agents, covers it)
+    pos, goal = td["agents", "position"].numpy(), td["agents", "goal"].numpy()
     for b in range(B):
         for i in range(env.scenario.n_agents):
+            if (np.linalg.norm(goal[b] - pos[b, i], axis=-1) < env.scenario.agent_radius).any():
+                continue
             assert tuple(frames[b][pixel(env.scenario, *pos[b, i], ppu)]) == tuple(AGENT_COLOURS[i]), (b, i)
     assert wall_colours.isdisjoint({tuple(c) for c in AGENT_COLOURS[: env.scenario.n_agents]})
     single = env.render(mode="rgb_array", env_index=1, pixels_per_unit=ppu)
@@ -45,3 +47,20 @@ def test_pixel_render_transform_rollout():
     assert pixels.dtype == torch.uint8 and pixels.shape[:2] == (2, 4) and pixels.shape[-1] == 3
     assert rollout["next", "pixels"].shape == pixels.shape
     assert not torch.equal(rollout["next", "pixels"][:, -1], pixels[:, 0])  # the agents moved
+
+
+def test_a_goal_stays_visible_while_an_agent_sits_on_it():
+    """Goals are drawn above the agents with a dark outline: on another agent the goal's centre keeps its
+    own colour, and on its own agent (the same colour) the outline still shows."""
+    from torchrl_damac.envs.render import render_frames
+
+    scenario, ppu = get_scenario("bottleneck"), 96
+    goals = np.array([[[-1.0, -1.0], [0.0, -1.0], [1.0, -1.0]]])
+    pos = np.array([[[-1.2, 1.0], [-1.0, -1.0], [1.0, -1.0]]])  # 1 on agent 0's goal, 2 on its own
+    frame = render_frames(scenario, pos, goals, ppu)[0]
+    assert tuple(frame[pixel(scenario, -1.0, -1.0, ppu)]) == tuple(AGENT_COLOURS[0])  # goal 0 above agent 1
+    goal_radius = 0.45 * scenario.agent_radius
+    ring = frame[pixel(scenario, 1.0 + goal_radius + 0.75 / ppu, -1.0, ppu)]  # just outside goal 2's disc
+    assert tuple(ring) not in {tuple(AGENT_COLOURS[2]), tuple(frame[pixel(scenario, 1.0, 1.0, ppu)])}
+    assert tuple(frame[pixel(scenario, 1.0, -1.0, ppu)]) == tuple(AGENT_COLOURS[2])
+    assert tuple(frame[pixel(scenario, -1.2, 1.0, ppu)]) == tuple(AGENT_COLOURS[0])  # agents keep colour

@@ -13,13 +13,15 @@ __all__ = ["episode_frames", "write_gif"]
 
 
 def episode_frames(scenario: Scenario, positions: np.ndarray, goals: np.ndarray, pixels_per_unit: int = 96,
-                   every: int = 1) -> np.ndarray:
-    """Frames ``uint8 [T', H, W, 3]`` of one episode: positions and goals ``[T, n, 2]``, every ``every``-th step."""
+                   every: int = 1, counter: bool = True) -> np.ndarray:
+    """Frames ``uint8 [T', H, W, 3]`` of one episode: positions and goals ``[T + 1, n, 2]`` (entry ``t`` after
+    step ``t``, entry 0 the start), every ``every``-th step, each labelled ``"step t / T"`` (``counter``)."""
     positions, goals = np.asarray(positions, np.float64), np.asarray(goals, np.float64)
     if positions.ndim != 3 or positions.shape != goals.shape or positions.shape[-1] != 2:
         raise ValueError(f"positions and goals must both be [T, n, 2], got {positions.shape} and {goals.shape}")
     keep = np.arange(0, positions.shape[0], max(1, int(every)))
-    return render_frames(scenario, positions[keep], goals[keep], pixels_per_unit)
+    labels = [f"step {t} / {positions.shape[0] - 1}" for t in keep] if counter else None
+    return render_frames(scenario, positions[keep], goals[keep], pixels_per_unit, labels)
 
 
 def write_gif(frames: np.ndarray, path, fps: float = 20.0) -> Path:

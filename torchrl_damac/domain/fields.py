@@ -44,6 +44,8 @@ route) is given ``c = C_max``, the worst reachable value, ``lambda = 1/2``. If t
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from typing import Callable, NamedTuple, Union
 
@@ -52,11 +54,12 @@ import torch
 from scipy import sparse
 from scipy.sparse import csgraph
 
-from ..envs.scenario import Scenario
-from .grid import OccupancyGrid, rasterise
+from ..envs.scenario import RewardWeights, Scenario
+from .grid import OccupancyGrid, ResolutionError, rasterise
 
 __all__ = [
-    "GridIndex", "LambdaField", "SolverFn", "check_routes", "grid_graph", "lambda_of_cost", "lookup_lambda", "normalise_costs",
+    "GridIndex", "LambdaField", "SolverFn", "check_routes", "clear_field_cache", "grid_graph",
+    "lambda_of_cost", "lookup_lambda", "normalise_costs",
     "solve_all_pairs",
 ]
 
@@ -166,7 +169,7 @@ def solve_all_pairs(
         raise ValueError(
             f"the lambda table would hold n_free^2 = {n}^2 = {n * n:.3g} entries (grid {grid.shape[0]} x "
             f"{grid.shape[1]} at resolution {grid.resolution}), more than max_table_entries = "
-            f"{max_table_entries:.3g}; use a coarser resolution or raise max_table_entries"
+            f"{max_table_entries:.3g}; pass a coarser resolution or a larger max_table_entries"
         )
     graph = grid_graph(grid, connectivity)
     if solver == "dijkstra":
@@ -284,8 +287,72 @@ def check_routes(scenario: Scenario, grid: OccupancyGrid, cost: np.ndarray, conn
 
 
 # ----------------------------------------------------------------- the field
+def _fitting_resolution(scenario: Scenario, grid: OccupancyGrid, limit: int) -> float | None:
+    """The finest resolution (two significant digits) coarser than ``grid``'s whose table holds at most
+    ``limit`` entries (``None`` if none below the map's size does): ``n_free`` grows about as ``1 / h^2``."""
+    guess = grid.resolution * (grid.n_free ** 2 / max(limit, 1)) ** 0.25
+    for _ in range(60):
+        step = 10.0 ** (math.floor(math.log10(guess)) - 1)
+        guess = float(f"{math.ceil(guess / step - 1e-9) * step:.2g}")
+        try:
+            if rasterise(scenario, guess).n_free ** 2 <= limit:
+                return guess
+        except ValueError:  # coarser than the map
+            return None
+        guess *= 1.05
+    return None
+
+
+def _solve(layout: Scenario, resolution, connectivity: int, solver: Solver, max_table_entries: int,
+           floor: float):
+    """``(grid, cost, lambda_table, C_max)`` of a layout; the work :class:`LambdaField` caches."""
+    grid = rasterise(layout, resolution)
+    n = grid.n_free
+    if n * n > max_table_entries:
+        fit = _fitting_resolution(layout, grid, max_table_entries)
+        table = (f"the lambda table would hold n_free^2 = {n}^2 = {n * n:.3g} entries "
+                 f"(grid {grid.shape[0]} x {grid.shape[1]} at resolution {grid.resolution}), more than")
+        fits = f"{fit} or coarser fits" if fit is not None else "no grid of this map fits"
+        raise ResolutionError(
+            f"scenario {layout.name!r}: {table} max_table_entries = {max_table_entries:.3g}; pass a coarser "
+            f"resolution= to AStarLambda / LambdaField ({fits}; make_env(..., lambda_kwargs={{'resolution': "
+            f"{fit or 'h'}}})), or a larger max_table_entries= (8 bytes per entry while the table is "
+            "computed)",
+            f"{table} the {max_table_entries:.3g} allowed; {fits}")
+    cost = solve_all_pairs(grid, solver, connectivity, max_table_entries)
+    check_routes(layout, grid, cost, connectivity)
+    lam, c_max = normalise_costs(cost, floor)
+    cost.setflags(write=False)  # shared by every LambdaField of the layout (the cache below)
+    return grid, cost, lam.astype(np.float32), c_max
+
+
+#: the last few layouts' tables: an env, its lambda transform, the evaluation env and the figures of one run
+#: (or the runs of one sweep process) compute each table once
+_cached_solve = functools.lru_cache(maxsize=4)(_solve)
+
+
+def clear_field_cache() -> None:
+    """Forget the cached lambda tables (:class:`LambdaField` computes each layout's table once)."""
+    _cached_solve.cache_clear()
+
+
+def _solved(scenario: Scenario, resolution, connectivity: int, solver: Solver, max_table_entries: int,
+            floor: float):
+    """:func:`_solve`, cached on what the table depends on: the scenario with its agent count, episode
+    length and reward weights left out (they change no cost), and the lambda options."""
+    layout = dataclasses.replace(scenario, n_agents=1, max_steps=1, reward=RewardWeights(), goal_radius=0.1)
+    key = (layout, resolution, connectivity, solver, max_table_entries, floor)
+    try:
+        hash(key)
+    except TypeError:  # an unhashable solver or resolution: computed (or refused) without the cache
+        return _solve(*key)
+    return _cached_solve(*key)
+
+
 class LambdaField:
-    """Everything lambda needs for one scenario, precomputed once (numpy, CPU).
+    """Everything lambda needs for one scenario, precomputed once (numpy, CPU). The tables are shared: a
+    second field of the same layout (bounds, walls, agent radius, routes) and options reuses the first's
+    grid, ``cost`` (read-only) and ``lambda_table`` (the last 4 are kept; :func:`clear_field_cache`).
 
     Args:
         scenario: the layout.
@@ -319,11 +386,8 @@ class LambdaField:
         self.floor = check_floor(floor)
         self.connectivity = _check_connectivity(connectivity)
         self.solver = _check_solver(solver)
-        self.grid = rasterise(scenario, resolution)
-        self.cost = solve_all_pairs(self.grid, self.solver, self.connectivity, max_table_entries)
-        check_routes(scenario, self.grid, self.cost, self.connectivity)
-        lam, self.c_max = normalise_costs(self.cost, self.floor)
-        self.lambda_table = lam.astype(np.float32)
+        self.grid, self.cost, self.lambda_table, self.c_max = _solved(
+            scenario, resolution, self.connectivity, self.solver, max_table_entries, self.floor)
 
     def free_index_of(self, xy) -> np.ndarray:
         """Free index ``[...]`` of the cell holding each point ``xy [..., 2]`` (nearest free cell if blocked)."""

@@ -46,7 +46,17 @@ from scipy import ndimage
 
 from ..envs.scenario import Box, Scenario
 
-__all__ = ["OccupancyGrid", "rasterise"]
+__all__ = ["OccupancyGrid", "ResolutionError", "rasterise"]
+
+
+class ResolutionError(ValueError):
+    """A grid resolution that cannot be used. The message names the argument ``resolution``; ``allowed``
+    says what is allowed without naming it, for callers that name the setting their own way (the app's
+    ``env.lambda_resolution``)."""
+
+    def __init__(self, message: str, allowed: str):
+        super().__init__(message)
+        self.allowed = allowed
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,7 +149,8 @@ def _check_resolution(resolution, scenario: Scenario) -> float:
         raise TypeError(f"resolution must be a number (cell side in world units) or None, got {resolution!r}")
     h = float(resolution)
     if not (math.isfinite(h) and h > 0):
-        raise ValueError(f"resolution must be a finite number > 0 (cell side in world units), got {resolution!r}")
+        allowed = "must be a finite number > 0 (cell side in world units)"
+        raise ResolutionError(f"resolution {allowed}, got {resolution!r}", allowed)
     return h
 
 
@@ -175,10 +186,13 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
     # ceil with a tolerance so that h dividing the map exactly does not add a sliver cell
     nx, ny = (int(math.ceil(side / h - 1e-9)) for side in (width, height))
     if nx < 2 or ny < 2:
-        raise ValueError(
+        allowed = (f"must be <= {min(width, height) / 2:g}: {h} is coarser than the map of scenario "
+                   f"{scenario.name!r} ({width:g} x {height:g}), {nx} x {ny} cells, and a grid needs at "
+                   "least 2 cells along each axis")
+        raise ResolutionError(
             f"resolution {h} is coarser than the map of scenario {scenario.name!r} ({width:g} x {height:g}): "
             f"it gives {nx} x {ny} cells; a grid needs at least 2 cells along each axis, so the resolution "
-            f"must be <= {min(width, height) / 2:g}"
+            f"must be <= {min(width, height) / 2:g}", allowed
         )
     r = float(scenario.agent_radius)
     walls = np.asarray(scenario.wall_boxes, dtype=np.float64).reshape(-1, 4)

@@ -93,6 +93,38 @@ class AStarLambda(Transform):
         self._grid_geometry = index[:-1]  # (x0, y0, resolution, nx, ny)
         self.register_buffer("nearest_free", index.nearest_free)  # [ny * nx]
 
+    def set_container(self, container) -> None:
+        """TorchRL's, then a check that the env's scenario (``env.scenario``, if it has one) has the layout
+        this transform's lambda table was computed for: another layout would get wrong values silently."""
+        super().set_container(container)
+        try:
+            env = self.container
+        except ValueError:  # in a Compose not yet in an env: checked when the Compose is put in one
+            return
+        while env is not None and getattr(env, "base_env", env) is not env:
+            env = env.base_env
+        theirs = getattr(env, "scenario", None)
+        if isinstance(theirs, Scenario):
+            self.check_scenario(theirs)
+
+    def check_scenario(self, scenario: Scenario) -> None:
+        """Raise ``ValueError`` naming both scenarios if ``scenario``'s bounds, walls or agent radius (what
+        the lambda table depends on; the agent count, episode length, routes and rewards change no value)
+        differ from those of the scenario this transform was built for."""
+        ours = self.field.scenario
+        differences = [f"{name} {getattr(ours, name)} vs {getattr(scenario, name)}"
+                       for name in ("bounds", "agent_radius")
+                       if getattr(ours, name) != getattr(scenario, name)]
+        if sorted(ours.wall_boxes) != sorted(scenario.wall_boxes):
+            differences.append(f"walls ({len(ours.wall_boxes)} vs {len(scenario.wall_boxes)} boxes, "
+                               "not the same)")
+        if differences:
+            raise ValueError(
+                f"AStarLambda was built for scenario {ours.name!r} but the env it is applied to has scenario "
+                f"{scenario.name!r}, with other {', '.join(differences)}: its lambda table would give wrong "
+                "values there; build it from the env's scenario: AStarLambda(env.scenario, ...)"
+            )
+
     @property
     def position_key(self) -> NestedKey:
         return self.in_keys[0]
