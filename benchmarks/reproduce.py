@@ -147,15 +147,20 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_s
     return commands
 
 
-def launch(commands: list[list[str]], launcher: str, jobs: int, log: Path) -> None:
-    """Run each multirun through ``python -m torchrl_damac.train -m`` and the chosen Hydra launcher."""
+def multirun_command(overrides: list[str], launcher: str, jobs: int) -> list[str]:
+    """The command that runs one multirun: ``python -m torchrl_damac.train -m`` with the Hydra launcher."""
     launcher_args = [f"hydra/launcher={launcher}"]
     if launcher == "joblib":
         launcher_args.append(f"hydra.launcher.n_jobs={jobs}")
     elif launcher == "ray_local":
         launcher_args.append(f"hydra.launcher.ray.init.num_cpus={jobs}")
+    return [sys.executable, "-m", "torchrl_damac.train", "-m", *launcher_args, *overrides]
+
+
+def launch(commands: list[list[str]], launcher: str, jobs: int, log: Path) -> None:
+    """Run each multirun through ``python -m torchrl_damac.train -m`` and the chosen Hydra launcher."""
     for k, overrides in enumerate(commands, 1):
-        command = [sys.executable, "-m", "torchrl_damac.train", "-m", *launcher_args, *overrides]
+        command = multirun_command(overrides, launcher, jobs)
         print(f"[{k}/{len(commands)}] {shlex.join(command[3:])}", flush=True)
         with log.open("a") as f:
             f.write(f"\n$ {shlex.join(command)}\n")
@@ -167,9 +172,15 @@ def launch(commands: list[list[str]], launcher: str, jobs: int, log: Path) -> No
 
 # ------------------------------------------------------------------ analysis
 def analyse(out: Path, reps: int = 2000) -> list[Path]:
-    """Every table and figure from the runs under ``out/runs``; returns the files written."""
-    from torchrl_damac.analysis.marl_eval import write_marl_eval
-    from torchrl_damac.analysis.paper_tables import PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3, table1_markdown, table3_markdown
+    """Every table and figure from the runs under ``out/runs`` (it reads only the run directories); returns
+    the files written. ``results.json`` holds one marl-eval environment per task (the scales' tasks differ in
+    seeds and evaluations, which marl-eval forbids within an environment); whatever its alignment leaves
+    out is printed."""
+    import warnings
+
+    from torchrl_damac.analysis.marl_eval import MarlEvalWarning, write_marl_eval
+    from torchrl_damac.analysis.paper_tables import (PAPER_TABLE1, PAPER_TABLE2, PAPER_TABLE3,
+                                                     table1_markdown, table3_markdown)
     from torchrl_damac.analysis.runs import find_runs
 
     main_runs = find_runs(out / "runs" / "main") if (out / "runs" / "main").exists() else []
@@ -182,8 +193,8 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
               "tables as they stand (run the command again to finish them)", flush=True)
     table1_runs = [r for r in main_runs if r.algorithm != "damac" or r.beta in (0.0, 1.0)]
     written = []
-    (out / "table1.md").write_text(table1_markdown(table1_runs, "Table I: training efficiency", PAPER_TABLE1, METHOD_ORDER,
-                                                     reps=reps))
+    (out / "table1.md").write_text(table1_markdown(table1_runs, "Table I: training efficiency", PAPER_TABLE1,
+                                                   METHOD_ORDER, reps=reps))
     written.append(out / "table1.md")
     if long_runs:
         steps = sorted({r.max_steps for r in long_runs})
@@ -192,9 +203,17 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
             METHOD_ORDER, reps=reps))
         written.append(out / "table2.md")
     (out / "table3.md").write_text(table3_markdown([r for r in main_runs if r.algorithm == "damac"],
-                                                   "Table III: the effect of beta on DAMAC", PAPER_TABLE3))
+                                                   "Table III: the effect of beta on DAMAC", PAPER_TABLE3,
+                                                   reps=reps))
     written.append(out / "table3.md")
-    written.append(write_marl_eval(main_runs + long_runs, out / "results.json"))
+    with warnings.catch_warnings(record=True) as left_out:
+        warnings.simplefilter("always", MarlEvalWarning)
+        written.append(write_marl_eval(main_runs + long_runs, out / "results.json", per_task=True))
+    for w in left_out:
+        if issubclass(w.category, MarlEvalWarning):
+            print(f"reproduce: results.json: {w.message}", flush=True)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     written += _figures(table1_runs, out)
     return written
 
@@ -244,10 +263,18 @@ def _heatmap_stages(runs) -> list:
             ] if count else []
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors on one line (no usage block): what was wrong and where to read more."""
+
+    def error(self, message):
+        self.exit(2, f"reproduce: {message} (python benchmarks/reproduce.py --help lists the options)\n")
+
+
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = _OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", choices=sorted(SCALES), required=True)
-    parser.add_argument("--out", type=Path, required=True, help="where runs, tables and figures go")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="where runs, tables and figures go (needed to run; --dry-run: repro_<scale>)")
     parser.add_argument("--launcher", default="joblib",
                         help="Hydra launcher: joblib (default) | submitit_local | submitit_slurm_cpu | ray_local | ...")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs (joblib, ray_local)")
@@ -270,11 +297,14 @@ def main(argv=None) -> None:
         scale = replace(scale, betas=tuple(args.betas))
     if args.episodes:
         scale = replace(scale, episodes={k: args.episodes for k in scale.episodes}, long_episodes=args.episodes)
-    out = args.out.resolve()
+    if args.out is None and not args.dry_run:
+        parser.error(f"--out DIR is needed: where the runs, tables and figures go, e.g. --out "
+                     f"repro_{args.scale}")
+    out = (args.out or Path(f"repro_{args.scale}")).resolve()
     commands = sweeps(scale, out, tuple(args.scenarios), args.methods, args.side_by_side)
-    if args.dry_run:
+    if args.dry_run:  # the commands exactly as they would run, launcher included
         for c in commands:
-            print(shlex.join(["damac-train", "-m", *c]))
+            print(shlex.join(multirun_command(c, args.launcher, args.jobs)))
         return
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()

@@ -1,6 +1,8 @@
 """benchmarks/reproduce.py: a restarted sweep recomputes nothing that finished and resumes what did not;
 ``--scale smoke`` writes every table and figure."""
 import importlib.util
+import json
+import re
 import sys
 from pathlib import Path
 
@@ -50,13 +52,30 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
     for name in ("table1.md", "table2.md", "table3.md", "fig2.png", "fig3.png", "fig4.png", "results.json",
                  "bottleneck.gif", "crossing_corridor.gif", "reproduction.md"):
         assert (tmp_path / name).stat().st_size > 0, name
+
+    def rows(text, method):
+        return sum(line.startswith(f"| {method} | 2 |") for line in text.splitlines())
+
     table1 = (tmp_path / "table1.md").read_text()
     for method in reproduce.METHOD_ORDER:
-        assert table1.count(f"| {method} | 2 |") == 2, method  # both scenarios, both seeds
+        # both scenarios, both seeds, in each of the paper's metrics, the success threshold and the per-seed
+        # statistics
+        assert rows(table1, method) == 2 * 3, method
+    # two seeds: every cell is the mean, and says so
+    assert table1.count("### The paper's metrics") == 2
+    assert "| mean " in table1 and not re.search(r"\| IQM -?\d", table1)
+    assert "| DAMAC > MAAC | 2 vs 2 |" in table1 and "too few seeds (2 vs 2, < 5)" in table1
     table2 = (tmp_path / "table2.md").read_text()
-    assert "25-step episodes" in table2 and table2.count("| 2 |") == len(reproduce.METHOD_ORDER)
+    assert "25-step episodes" in table2 and all(rows(table2, m) == 3 for m in reproduce.METHOD_ORDER)
     table3 = (tmp_path / "table3.md").read_text()
     assert table3.count("| | beta = 0 | beta = 1 | beta = 2 |") == 4  # two variants on two scenarios
+    assert table3.count("| beta = 1 > beta = 0 | 2 vs 2 |") == 4
+    if importlib.util.find_spec("marl_eval") is not None:  # without it, tests/analysis/test_marl_eval.py skips
+        from marl_eval.utils.diagnose_data_errors import DiagnoseData
+
+        checks = DiagnoseData(json.loads((tmp_path / "results.json").read_text())).check_data()
+        assert len(checks) == 3, checks  # one environment per task
+        assert all(all(c.values()) for c in checks.values()), checks
 
 
 def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tmp_path):
@@ -89,3 +108,33 @@ def test_a_sweep_of_one_process_per_seed_is_not_taken_over_by_side_by_side(tmp_p
     with pytest.raises(SystemExit, match="a multirun failed"):
         reproduce.main(base + ["--side-by-side", "--episodes", "4"])
     assert "holds a run of its own (one process per seed)" in (tmp_path / "reproduce.log").read_text()
+
+
+@pytest.mark.parametrize("launcher, extra", [("joblib", ["hydra.launcher.n_jobs=3"]),
+                                             ("submitit_slurm_cpu", [])])
+def test_a_dry_run_needs_no_out_and_prints_the_commands_as_they_run(tmp_path, monkeypatch, capsys, launcher,
+                                                                     extra):
+    import shlex
+
+    monkeypatch.chdir(tmp_path)
+    reproduce.main(["--scale", "smoke", "--dry-run", "--scenarios", "bottleneck", "--launcher", launcher,
+                    "--jobs", "3"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines
+    for line in lines:
+        words = shlex.split(line)
+        assert words[:5 + len(extra)] == [sys.executable, "-m", "torchrl_damac.train", "-m",
+                                          f"hydra/launcher={launcher}", *extra]
+        assert f"hydra.sweep.dir={(tmp_path / 'repro_smoke').resolve() / 'runs'}" in line
+    assert not any(tmp_path.iterdir())  # a dry run writes nothing
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scale", "smoke"], "reproduce: --out DIR is needed"),
+    (["--dry-run"], "reproduce: the following arguments are required: --scale"),
+])
+def test_a_missing_argument_is_one_line_naming_it(capsys, argv, message):
+    with pytest.raises(SystemExit) as exit_:
+        reproduce.main(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and err.startswith(message) and err.count("\n") == 1, err

@@ -11,21 +11,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from .metrics import effective_window, moving_average  # noqa: E402  (re-exported: moving_average)
+
 from ..envs.scenario import Scenario  # noqa: E402
 
 __all__ = ["moving_average", "heatmap_stages", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds",
            "plot_method_panels"]
-
-
-def moving_average(values: np.ndarray, window: int) -> np.ndarray:
-    """Trailing moving average (shorter windows at the start), same length as ``values``."""
-    values = np.asarray(values, dtype=np.float64)
-    if window <= 1 or values.size == 0:
-        return values
-    csum = np.cumsum(np.insert(values, 0, 0.0))
-    idx = np.arange(1, values.size + 1)
-    lo = np.maximum(0, idx - window)
-    return (csum[idx] - csum[lo]) / (idx - lo)
 
 
 def heatmap_stages(n_evaluations: int) -> list[tuple[str, int]]:
@@ -127,13 +118,15 @@ def plot_curves_over_seeds(curves: dict, path: Path, title: str = "", window: in
                            ylabel: str = "greedy evaluation return") -> Path:
     """Mean and standard deviation over seeds of evaluation returns, one line per label.
 
-    ``curves[label]`` is a list (one per seed) of ``(episodes, returns)`` pairs sharing the episodes.
+    ``curves[label]`` is a list (one per seed) of ``(episodes, returns)`` pairs sharing the episodes; each
+    seed is smoothed over ``window`` evaluations clipped as the tables do (``metrics.effective_window``).
     """
     fig, ax = plt.subplots(figsize=(6, 3.6))
     for label, runs in curves.items():
         episodes = np.asarray(runs[0][0])
         length = min(len(r[1]) for r in runs)
-        values = np.stack([moving_average(np.asarray(r[1][:length]), window) for r in runs])
+        w = effective_window(window, length)
+        values = np.stack([moving_average(np.asarray(r[1][:length]), w) for r in runs])
         mean, std = values.mean(0), values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
         ax.plot(episodes[:length], mean, lw=1.5, label=f"{label} ({len(runs)} seeds)")
         ax.fill_between(episodes[:length], mean - std, mean + std, alpha=0.2)
@@ -145,7 +138,8 @@ def plot_method_panels(panels: dict, path: Path, title: str = "", window: int = 
     """The paper's Fig. 2: one panel per scenario, a mean curve with a ±1 std band (over seeds) per method.
 
     ``panels[panel_title][label]`` is a list (one per seed) of ``(episodes, returns)``; each seed's curve
-    is smoothed with a trailing ``window`` first, and the seeds are cut to the shortest.
+    is smoothed with a trailing ``window`` first (clipped to the evaluations after the first, as the
+    tables do: ``metrics.effective_window``), and the seeds are cut to the shortest.
     """
     fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 3.8), squeeze=False)
     colours = plt.get_cmap("tab10")
@@ -154,7 +148,8 @@ def plot_method_panels(panels: dict, path: Path, title: str = "", window: int = 
         for label, runs in curves.items():
             length = min(len(r[1]) for r in runs)
             episodes = np.asarray(runs[0][0])[:length]
-            values = np.stack([moving_average(np.asarray(r[1][:length]), window) for r in runs])
+            w = effective_window(window, length)  # never longer than the evaluations after the first
+            values = np.stack([moving_average(np.asarray(r[1][:length]), w) for r in runs])
             mean = values.mean(0)
             std = values.std(0, ddof=1) if len(runs) > 1 else np.zeros(length)
             colour = colours(labels.index(label) % 10)

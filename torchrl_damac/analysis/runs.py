@@ -1,7 +1,8 @@
 """Reading finished runs of ``damac-train`` back: what each run is (method, scenario, seed) and its curves.
 
 A run directory holds ``config.yaml`` (the :class:`~torchrl_damac.train.config.RunConfig`), ``eval.csv``
-(one greedy evaluation per row) and ``eval_episodes.csv`` (every greedy episode of every evaluation).
+(one greedy evaluation per row), ``eval_episodes.csv`` (every greedy episode of every evaluation) and
+``train.csv`` (one row per training episode, with the run's ``wall_time`` so far).
 :func:`read_run` turns one into a :class:`Run`; :func:`method_label` names the run the way the paper's
 tables do, from its settings alone, so runs made by any command (a sweep, ``scripts/run.sh``, a cluster)
 are labelled alike.
@@ -58,7 +59,12 @@ class Run:
         scenario: ``env.name``; ``max_steps`` the episode length the run used.
         episodes: training episodes at each evaluation ``[K]``; ``env_steps`` ``[K]``.
         returns: mean greedy return at each evaluation ``[K]``; ``success`` ``[K]``.
-        episode_returns: ``[K, E]`` the greedy episodes' returns (``E`` evaluation episodes), if logged.
+        episode_returns: ``[K, E]`` the greedy episodes' returns (``E`` evaluation episodes), if logged;
+            ``episode_success`` ``[K, E]`` their success, likewise.
+        wall_time: ``[K]`` training wall time (s) at each evaluation, or None: eval.csv's ``wall_time``
+            column where it has one, else train.csv's ``wall_time`` of the last training episode at or
+            before the evaluation (0 at episode 0); the process's, so shared by the seeds of a run of
+            ``train.num_seeds`` > 1, and the machine's (compare it only between runs of one machine).
         target_episodes: the run's ``train.episodes`` (``finished`` once its last evaluation reaches it).
     """
 
@@ -76,11 +82,14 @@ class Run:
     success: np.ndarray
     episode_returns: np.ndarray | None = field(default=None, repr=False)
     target_episodes: int | None = None
+    episode_success: np.ndarray | None = field(default=None, repr=False)
+    wall_time: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def finished(self) -> bool:
         """The run has evaluated after its last episode (an unfinished run is still being trained)."""
-        return self.target_episodes is None or (len(self.episodes) > 0 and self.episodes[-1] >= self.target_episodes)
+        return self.target_episodes is None or (len(self.episodes) > 0
+                                                and self.episodes[-1] >= self.target_episodes)
 
 
 def _read_csv(path: Path) -> list[dict]:
@@ -99,14 +108,20 @@ def read_run(path) -> Run:
     cfg = OmegaConf.to_container(OmegaConf.load(path / "config.yaml"))
     rows = _read_csv(path / "eval.csv")
     column = lambda key, rows=rows: np.array([float(r[key]) for r in rows])  # noqa: E731
-    episode_returns = None
+    episode_returns = episode_success = None
     if (path / "eval_episodes.csv").exists():
         per_episode = _read_csv(path / "eval_episodes.csv")
-        by_eval: dict[float, list[float]] = {}
+        by_eval: dict[float, list[tuple[float, float]]] = {}
         for r in per_episode:
-            by_eval.setdefault(float(r["episode"]), []).append(float(r["return"]))
-        if by_eval and len({len(v) for v in by_eval.values()}) == 1 and sorted(by_eval) == column("episode").tolist():
-            episode_returns = np.array([by_eval[e] for e in column("episode")])
+            value = (float(r["return"]), float(r.get("success", "nan")))
+            by_eval.setdefault(float(r["episode"]), []).append(value)
+        if (by_eval and len({len(v) for v in by_eval.values()}) == 1
+                and sorted(by_eval) == column("episode").tolist()):
+            values = np.array([by_eval[e] for e in column("episode")])  # [K, E, 2]
+            episode_returns = values[..., 0]
+            episode_success = None if np.isnan(values[..., 1]).any() else values[..., 1]
+    wall_time = (column("wall_time") if rows and "wall_time" in rows[0]
+                 else _train_wall_time(path, column("episode")))
     algo = cfg["algo"]
     return Run(
         path=path, method=method_label(algo), variant=method_label({**algo, "beta": 1.0}),
@@ -114,8 +129,25 @@ def read_run(path) -> Run:
         scenario=cfg["env"]["name"], max_steps=cfg["env"].get("max_steps"),
         episodes=column("episode"), env_steps=column("env_steps"), returns=column("return"),
         success=column("success"), episode_returns=episode_returns,
-        target_episodes=cfg.get("train", {}).get("episodes"),
+        target_episodes=cfg.get("train", {}).get("episodes"), episode_success=episode_success,
+        wall_time=wall_time,
     )
+
+
+def _train_wall_time(path: Path, episodes: np.ndarray) -> np.ndarray | None:
+    """``[K]`` train.csv's ``wall_time`` of the last training episode at or before each evaluation episode
+    (0 before the first); None without a train.csv that has the column."""
+    if not (path / "train.csv").exists():
+        return None
+    rows = _read_csv(path / "train.csv")
+    if not rows or "wall_time" not in rows[0]:
+        return None
+    done = np.array([float(r["episode"]) for r in rows])
+    wall = np.array([float(r["wall_time"]) for r in rows])
+    order = np.argsort(done, kind="stable")
+    done, wall = done[order], wall[order]
+    k = np.searchsorted(done, episodes, side="right") - 1
+    return np.where(k >= 0, wall[np.maximum(k, 0)], 0.0)
 
 
 def find_runs(root) -> list[Run]:
