@@ -108,3 +108,19 @@ def test_verdicts():
     assert v.status == "undecided" and v.reason.startswith("p = ") and v.reason.endswith(">= 0.05")
     with pytest.raises(ValueError, match="claim"):
         verdict(mixed, claim="!=")
+
+
+def test_mann_whitney_with_a_single_run_cell_and_ties_enumerates_the_splits():
+    """scipy's permutation method needs two runs a cell; with one, the splits are enumerated here, and they
+    agree with scipy wherever scipy can compute it."""
+    import numpy as np
+    from scipy import stats
+
+    from torchrl_damac.analysis.aggregate import _enumerated_u_p, mann_whitney_p
+
+    assert mann_whitney_p([1.0], [1.0, 2.0]) == 1.0  # a tie with the lower run: U sits in the middle
+    assert mann_whitney_p([3.0], [1.0, 2.0]) == 2 / 3  # the top of 3 ranks: one split of 3 on each tail
+    for x, y in (([1.0, 2.0, 2.0, 5.0], [2.0, 6.0, 7.0]), ([2.0, 2.0, 3.0], [2.0, 3.0, 3.0, 4.0])):
+        exact = stats.PermutationMethod(n_resamples=np.inf)
+        want = stats.mannwhitneyu(x, y, alternative="two-sided", method=exact).pvalue
+        assert abs(_enumerated_u_p(np.array(x), np.array(y)) - want) < 1e-12

@@ -153,8 +153,29 @@ def mann_whitney_p(x, y, seed: int = 0) -> float:
     x, y = np.asarray(x, dtype=np.float64).ravel(), np.asarray(y, dtype=np.float64).ravel()
     if np.unique(np.concatenate([x, y])).size == x.size + y.size and _exact(x.size, y.size):
         return float(stats.mannwhitneyu(x, y, alternative="two-sided", method="exact").pvalue)
+    if min(x.size, y.size) < 2:  # scipy's permutation test needs two runs a cell: enumerate the splits here
+        return _enumerated_u_p(x, y)
     method = stats.PermutationMethod(n_resamples=np.inf if _exact(x.size, y.size) else 9999, rng=seed)
     return float(stats.mannwhitneyu(x, y, alternative="two-sided", method=method).pvalue)
+
+
+def _enumerated_u_p(x: np.ndarray, y: np.ndarray) -> float:
+    """Two-sided exact p of Mann-Whitney's U (mid-ranks for ties) over every split of the pooled runs, as
+    scipy's permutation method states it: twice the smaller tail share, at most 1."""
+    from itertools import combinations
+
+    from scipy.stats import rankdata
+
+    ranks = rankdata(np.concatenate([x, y]))
+    n, n_x = ranks.size, x.size
+
+    def u(index) -> float:
+        return float(ranks[list(index)].sum()) - n_x * (n_x + 1) / 2
+
+    observed = u(range(n_x))
+    splits = np.asarray([u(index) for index in combinations(range(n), n_x)])
+    tails = min(np.mean(splits >= observed - 1e-9), np.mean(splits <= observed + 1e-9))
+    return float(min(1.0, 2 * tails))
 
 
 def permutation_p(x, y, seed: int = 0) -> float | None:
