@@ -32,9 +32,19 @@ declare -A experiments=(
   [maddpg_tau0.001]="method=maddpg algo.tau=0.001 train.episodes=1000"
   [maddpg_tau0.01]="method=maddpg algo.tau=0.01 train.episodes=1000"
   [maddpg_tau0.005]="method=maddpg algo.tau=0.005 train.episodes=1000"
+  # from here on the code needs MAAC's raw-logit regulariser and algo.clip_per_agent (commit f42070d and later):
+  # run them from a worktree of such a commit
+  # each agent's networks clipped alone, as maddpg-pytorch does (ours: one norm over all agents)
+  [maddpg_clip_per_agent]="method=maddpg algo.tau=0.001 algo.clip_per_agent=true train.episodes=1000"
+  # tau for MAAC (the reference's 0.001) and its per-agent policy clip
+  [maac_tau0.001]="method=maac algo.tau=0.001 train.episodes=1000"
+  [maac_tau0.01]="method=maac algo.tau=0.01 train.episodes=1000"
+  [maac_tau0.005]="method=maac algo.tau=0.005 train.episodes=1000"
+  [maac_clip_per_agent]="method=maac algo.tau=0.001 algo.clip_per_agent=true train.episodes=1000"
 )
 order=(damac_ent_tau0.001 damac_ent_tau0.01 damac_ent_tau0.005 damac_tau0.01 damac_lr0.0001 damac_norm
-       damac_ent_upc16 damac_ent_norm maddpg_tau0.001 maddpg_tau0.01 maddpg_tau0.005)
+       damac_ent_upc16 damac_ent_norm maddpg_tau0.001 maddpg_tau0.01 maddpg_tau0.005
+       maddpg_clip_per_agent maac_tau0.001 maac_tau0.01 maac_tau0.005 maac_clip_per_agent)
 [ "$#" -gt 0 ] && order=("$@")
 mkdir -p "$out"
 for name in "${order[@]}"; do

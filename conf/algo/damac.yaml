@@ -17,5 +17,6 @@ depth: 2                # paper V-A
 share_params: false     # paper: one network per agent
 max_grad_norm: null     # paper: no gradient clipping
 critic_max_grad_norm: null  # null: max_grad_norm
+clip_per_agent: false   # with max_grad_norm: true clips each agent's policy alone
 normalise_rewards: false  # MAAC's: sampled r_i -> (r_i - mean_i) / std_i over the buffer; lambda stays raw
 precision: fp32         # ours: fp32 | bf16 (the MLPs in bfloat16, float32 master weights; learns as fp32 does over 3 Quick start seeds, benchmarks/RESULTS.md "bfloat16"; on CPUs without bf16 GEMMs no faster)

@@ -64,6 +64,9 @@ class AlgoConfig:
         for key in ("max_grad_norm", "critic_max_grad_norm"):
             if getattr(self, key) is not None and not getattr(self, key) > 0:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0 or null")
+        if getattr(self, "clip_per_agent", False) and self.share_params:  # the off-policy actor-critics' option
+            raise ValueError("config algo.clip_per_agent=true is not allowed with algo.share_params=true: "
+                             "shared networks have no per-agent parameters to clip alone")
 
 
 def clip_grad_norm_per_replica_(params, max_norm: float, replicas: int) -> torch.Tensor:
@@ -216,15 +219,20 @@ class Algorithm:
         return torch.optim.Adam(list(params), lr=lr, weight_decay=weight_decay,
                                 fused=self.device.type in ("cpu", "cuda"))
 
-    def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float]) -> Optional[torch.Tensor]:
+    def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float],
+              per_agent: bool = False) -> Optional[torch.Tensor]:
         """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set (each replica's on
-        its own, :func:`clip_grad_norm_per_replica_`), step; returns the gradient norm before clipping as a
-        tensor on the device (0-d, or ``[R]`` for replicas; ``None`` when not clipped)."""
+        its own, :func:`clip_grad_norm_per_replica_`; with ``per_agent`` each agent's network of each replica
+        on its own, their parameters being ``[R*n, ...]`` replica- then agent-major), step; returns the
+        gradient norm before clipping as a tensor on the device (0-d, ``[R]`` or ``[R*n]``; ``None`` when not
+        clipped)."""
         opt = self.optimisers[optimiser]
         opt.zero_grad(set_to_none=True)
         loss.backward()
         norm = None
-        if max_norm is not None and self.replicas > 1:
+        if max_norm is not None and per_agent:
+            norm = clip_grad_norm_per_replica_(list(params), max_norm, self.replicas * self.n_agents)
+        elif max_norm is not None and self.replicas > 1:
             norm = clip_grad_norm_per_replica_(list(params), max_norm, self.replicas)
         elif max_norm is not None:
             norm = torch.nn.utils.clip_grad_norm_(list(params), max_norm)
@@ -245,6 +253,12 @@ class OffPolicyActorCritic(Algorithm):
     on_policy = False
     #: MAAC's reward normalisation of every replay sample (read by the off-policy loop)
     normalise_rewards: bool = False
+    #: whether the critic has one network per agent, so that ``clip_per_agent`` clips it agent by agent too
+    per_agent_critic: bool = False
+
+    @property
+    def _clip_critic_per_agent(self) -> bool:
+        return bool(getattr(self.cfg, "clip_per_agent", False)) and self.per_agent_critic
 
     def __init__(self, cfg, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
@@ -273,9 +287,10 @@ class OffPolicyActorCritic(Algorithm):
             return self._update_replicas(sample)
         loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
         self._step("critic", loss_qvalue, self.loss.qvalue_network_params.values(True, True),
-                   self.critic_max_grad_norm)
+                   self.critic_max_grad_norm, self._clip_critic_per_agent)
         loss_actor, actor_meta = self.loss.actor_loss(sample)
-        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm)
+        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm,
+                   getattr(self.cfg, "clip_per_agent", False))
         self.target_updater.step()
         # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per logged episode
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
@@ -290,11 +305,11 @@ class OffPolicyActorCritic(Algorithm):
         loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)  # [R*B]
         loss_qvalue = per_replica(loss_qvalue)
         self._step("critic", loss_qvalue.sum(), self.loss.qvalue_network_params.values(True, True),
-                   self.critic_max_grad_norm)
+                   self.critic_max_grad_norm, self._clip_critic_per_agent)
         loss_actor, actor_meta = self.loss.actor_loss(sample)
         loss_actor = per_replica(loss_actor)
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
-                   self.cfg.max_grad_norm)
+                   self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
         self.target_updater.step()
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
         return {**out, **update_diagnostics(critic_meta, actor_meta, per_replica, lambda x: x.reshape(R, -1).std(1))}

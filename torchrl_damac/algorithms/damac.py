@@ -29,6 +29,10 @@ class DamacConfig(AlgoConfig):
     # MAAC's reward normalisation: every sampled r_i becomes (r_i - mean_i) / std_i over the replay
     # buffer's stored rewards of agent i; beta * lambda is added unnormalised by the loss
     normalise_rewards: bool = False
+    # clip each agent's own network alone (its own gradient norm), as maddpg-pytorch and MAAC clip their
+    # policies (and maddpg-pytorch its critics); False: one norm over all agents' parameters together. Only
+    # the networks with one copy per agent (share_params=false): the actor, and MADDPG's critics
+    clip_per_agent: bool = False
     # fp32 | bf16: the MLP networks' GEMMs and activations in bfloat16, float32 master weights and Adam
     # (the actor's and the MLP critic's; MAAC's attention critic stays float32)
     precision: str = "fp32"

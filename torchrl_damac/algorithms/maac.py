@@ -26,7 +26,8 @@ Where we differ from the reference (``conf/algo/maac.yaml`` says each beside its
 * the attention critic's shared parameters get the summed gradient of the agents' losses, where the
   reference scales it by ``1 / n``: Adam's step does not depend on that scale, the clip and the weight
   decay's relative weight do;
-* one gradient clip of 0.5 over all agents' policies together, where the reference clips each agent's;
+* one gradient clip of 0.5 over all agents' policies together, where the reference clips each agent's
+  (``clip_per_agent=True``);
 * in "MAAC + lambda" the utility is added to the *normalised* rewards, so relative to the rewards' spread
   it weighs about 5x less than in DAMAC, which does not normalise.
 

@@ -8,7 +8,7 @@ Departures from maddpg-pytorch's discrete branch (``conf/algo/maddpg.yaml`` says
 * in the actor step agent ``i`` plays its straight-through Gumbel sample and the other agents their current
   greedy actions, as maddpg-pytorch does (epymarl feeds the others' detached Gumbel samples);
 * one gradient-norm clip of 0.5 over all agents' parameters together (the reference clips each agent's
-  networks alone, so each agent's step may be larger there);
+  networks alone, so each agent's step may be larger there; ``clip_per_agent=True`` does that);
 * all agents are updated at once on one shared sample (the reference updates agent by agent, each on a
   sample of its own).
 """
@@ -34,6 +34,10 @@ class MaddpgConfig(AlgoConfig):
     logits_reg_coeff: float = 1e-3  # maddpg-pytorch's 1e-3 * mean(logits^2)
     temperature: float = 1.0  # Gumbel-softmax temperature
     max_grad_norm: Optional[float] = 0.5  # maddpg-pytorch clips both networks at 0.5
+    # clip each agent's own network alone (its own gradient norm), as maddpg-pytorch and MAAC clip their
+    # policies (and maddpg-pytorch its critics); False: one norm over all agents' parameters together. Only
+    # the networks with one copy per agent (share_params=false): the actor, and MADDPG's critics
+    clip_per_agent: bool = False
 
     def validate(self) -> None:
         super().validate()
@@ -50,6 +54,7 @@ class Maddpg(OffPolicyActorCritic):
 
     config_class = MaddpgConfig
     title = "MADDPG"
+    per_agent_critic = True  # one critic per agent on all observations and actions: clip_per_agent clips each
     supports_replicas = True
 
     def _build_loss(self) -> MADDPGLoss:
