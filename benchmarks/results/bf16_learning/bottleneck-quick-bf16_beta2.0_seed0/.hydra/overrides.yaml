@@ -1,8 +1,0 @@
-- method=damac_quick
-- algo.precision=bf16
-- seed=0
-- train.threads=1
-- train.checkpoint_every=200
-- train.progress=false
-- logger=none
-- train.episodes=1600

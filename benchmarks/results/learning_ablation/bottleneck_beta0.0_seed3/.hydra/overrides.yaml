@@ -1,9 +1,0 @@
-- env=bottleneck
-- experiment=paper
-- algo.beta=0.0
-- seed=3
-- train.episodes=2400
-- train.checkpoint_every=1000
-- train.checkpoint_buffer=false
-- train.progress=false
-- logger=none

@@ -1,9 +1,0 @@
-- env=bottleneck
-- experiment=paper
-- algo.beta=1.0
-- seed=0
-- train.episodes=2000
-- train.checkpoint_every=250
-- train.progress=false
-- logger=none
-- algo.entropy_coeff=0.01
