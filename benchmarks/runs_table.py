@@ -23,22 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
+from torchrl_damac.analysis.metrics import moving_average
+
 
 def read_eval(path: Path) -> dict[str, np.ndarray]:
     with path.open() as f:
         rows = list(csv.DictReader(f))
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
-
-
-def trailing_mean(values: np.ndarray, window: int) -> np.ndarray:
-    """Trailing mean over ``min(window, len(values))`` evaluations (the first ones over fewer)."""
-    window = max(1, min(window, len(values)))
-    cumulative = np.cumsum(np.insert(values, 0, 0.0))
-    out = np.empty_like(values)
-    for k in range(len(values)):
-        lo = max(0, k + 1 - window)
-        out[k] = (cumulative[k + 1] - cumulative[lo]) / (k + 1 - lo)
-    return out
 
 
 def groups(roots) -> dict[str, list[Path]]:
@@ -70,7 +61,7 @@ def table(roots, by_updates: bool = False) -> str:
     for g, es in evals.items():
         finals_s = [e["success"][-1] for e in es]
         finals_r = [e["return"][-1] for e in es]
-        best = [trailing_mean(e["return"], 3).max() for e in es]
+        best = [moving_average(e["return"], 3).max() for e in es]
         reached = []
         for e in es:
             hit = np.nonzero(e["success"] >= 0.5)[0]
