@@ -24,8 +24,9 @@ declare -A experiments=(
   [damac_tau0.01]="method=damac algo.tau=0.01 train.episodes=400"
   [damac_lr0.0001]="method=damac algo.lr_actor=0.0001 train.episodes=400"
   [damac_norm]="method=damac algo.normalise_rewards=true train.episodes=400"
-  # 16 gradient steps per cycle instead of 4 at tau 0.001 (4x the updates per episode)
-  [damac_ent_upc16]="method=damac_ent algo.tau=0.001 train.updates_per_cycle=16 train.episodes=1000"
+  # 16 gradient steps per cycle instead of 4 at tau 0.001 (4x the updates per episode, about 3x the cost, so
+  # 400 episodes: equal episodes up to 400, equal updates up to damac_ent_tau0.001's 1000 episodes)
+  [damac_ent_upc16]="method=damac_ent algo.tau=0.001 train.updates_per_cycle=16 train.episodes=400"
   # MAAC's reward normalisation for DAMAC with the entropy bonus
   [damac_ent_norm]="method=damac_ent algo.tau=0.001 algo.normalise_rewards=true train.episodes=1000"
   # tau for MADDPG (maddpg-pytorch: 0.01)
