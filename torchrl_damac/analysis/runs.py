@@ -10,6 +10,7 @@ are labelled alike.
 from __future__ import annotations
 
 import csv
+import gzip
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -135,11 +136,15 @@ def read_run(path) -> Run:
 
 
 def _train_wall_time(path: Path, episodes: np.ndarray) -> np.ndarray | None:
-    """``[K]`` train.csv's ``wall_time`` of the last training episode at or before each evaluation episode
+    """``[K]`` train.csv's (or train.csv.gz's) ``wall_time`` of the last training episode at or before each evaluation episode
     (0 before the first); None without a train.csv that has the column."""
-    if not (path / "train.csv").exists():
+    if (path / "train.csv").exists():
+        rows = _read_csv(path / "train.csv")
+    elif (path / "train.csv.gz").exists():  # as benchmarks/keep_runs.py commits it
+        with gzip.open(path / "train.csv.gz", "rt") as f:
+            rows = list(csv.DictReader(f))
+    else:
         return None
-    rows = _read_csv(path / "train.csv")
     if not rows or "wall_time" not in rows[0]:
         return None
     done = np.array([float(r["episode"]) for r in rows])
