@@ -1,6 +1,6 @@
 """A VMAS scenario with the geometry of one of our :class:`~torchrl_damac.envs.Scenario` layouts.
 
-The throughput peer of ``benchmarks/env_throughput.py``: the same walls, agent count, agent radius,
+The throughput peer of :mod:`benchmarks.env_throughput`: the same walls, agent count, agent radius,
 spawn and goal areas as ours, written against VMAS's public scenario API (``BaseScenario`` with
 ``make_world`` / ``reset_world_at`` / ``observation`` / ``reward``), so that both simulators step the
 same world:

@@ -8,7 +8,8 @@
 # Run it from a checkout of a fixed commit (a separate `git worktree`, with its own .venv), so that edits made
 # while it runs do not mix in. Every experiment is a Hydra multirun with resume=auto into OUT/<experiment>/:
 # running the same command again skips finished runs and resumes unfinished ones from their checkpoints.
-# With no EXPERIMENT every one runs, in the order below. benchmarks/decisive_table.py reads OUT.
+# With no EXPERIMENT every one runs, in the order below. Then: python benchmarks/runs_table.py OUT --by-updates
+# (the table) and python benchmarks/keep_runs.py OUT benchmarks/results/decisive (the files worth committing).
 set -euo pipefail
 out="${1:?usage: decisive_experiments.sh OUT [EXPERIMENT ...]}"
 shift

@@ -18,14 +18,15 @@ Measures, in one run and on one thread:
 
 * mpe2 ``simple_spread`` (v4, or v3 before mpe2 1.2) ``parallel_env`` with N=3 and N=6 (one Python env, so B=1 only);
 * VMAS (optional: skipped with a message when ``import vmas`` fails) on a scenario of the Crossing
-  Corridor's geometry written in ``benchmarks/_vmas_peer.py``, through its ``env.step(actions)``
+  Corridor's geometry written in :mod:`benchmarks._vmas_peer`, through its ``env.step(actions)``
   with MPE's five discrete actions; a B whose ``--repeats`` loops would exceed ``--peer-budget``
   seconds is timed over fewer steps (the table says how many), or skipped below 10 steps.
 
 Every loop draws new random actions each step from a tensor (or list) made before the timed region.
 A number is the median over ``--repeats`` timed loops of ``--steps`` steps, after a short warm-up;
-the repeats of one env's three paths are interleaved, and the peers at each B are measured right
-after ours at that B, so that load changes on a shared machine hit the compared numbers alike.
+the repeats of one env's three paths are interleaved (:func:`benchmarks.timing.interleaved`), and the
+peers at each B are measured right after ours at that B, so that load changes on a shared machine hit
+the compared numbers alike.
 The compile time of the compiled step (its first call) is excluded and printed once per B.
 ``env-steps/s = B / (seconds per call)`` and ``agent-steps/s = env-steps/s * n_agents``.
 
@@ -33,8 +34,8 @@ Goals (issue 2): >= 1M env-steps/s at N=6, B=4096 through ``step_and_maybe_reset
 env-steps/s at B=8 for the raw step; the report ends with both. Results:
 ``benchmarks/results/env_throughput.md``; earlier anchors: ``/work/shared/design/reference-facts.md``.
 
-Run: ``python benchmarks/env_throughput.py [--batch-sizes 1 8 64 512 4096] [--steps 200] [--repeats 5]
-[--quick] [--out benchmarks/results/env_throughput.md]``.
+Run (from the repository root): ``python -m benchmarks.env_throughput [--batch-sizes 1 8 64 512 4096]
+[--steps 200] [--repeats 5] [--quick] [--out benchmarks/results/env_throughput.md]``.
 """
 from __future__ import annotations
 
@@ -43,16 +44,16 @@ import datetime
 import os
 import platform
 import shlex
-import statistics
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Callable
 
 import torch
 
 from torchrl_damac.envs import get_scenario, make_env
 from torchrl_damac.envs.world import N_ACTIONS
+
+from .timing import Loop, interleaved
 
 ACTION = ("agents", "action")
 PATHS = ("raw", "env.step", "step_and_maybe_reset")
@@ -79,34 +80,11 @@ class Row:
         return None if s is None else self.batch / s
 
 
-@dataclass
-class Loop:
-    """A timed loop ``run(count)`` with optional ``before()`` / ``after()`` hooks run outside the timing."""
-
-    run: Callable[[int], None]
-    before: Callable[[], None] | None = None
-    after: Callable[[], None] | None = None
-
-
-def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int, device="cpu") -> dict[str, float]:
-    """Per loop, the median over ``repeats`` of the wall time of ``run(steps)`` divided by ``steps``.
-
-    The repeats of the loops are interleaved (loop 1, loop 2, ..., loop 1, ...), so a load change on a
-    shared machine shifts all of them rather than one.
-    """
-    times: dict[str, list[float]] = {name: [] for name in loops}
-    for _ in range(repeats):
-        for name, loop in loops.items():
-            if loop.before:
-                loop.before()
-            start = time.perf_counter()
-            loop.run(steps)
-            if torch.device(device).type == "cuda":
-                torch.cuda.synchronize(device)  # queued kernels count
-            times[name].append((time.perf_counter() - start) / steps)
-            if loop.after:
-                loop.after()
-    return {name: statistics.median(values) for name, values in times.items()}
+def median_seconds_per_call(loops: dict[str, Loop], steps: int, repeats: int) -> dict[str, float]:
+    """Per loop, the median over ``repeats`` of the wall time of ``run(steps)`` divided by ``steps``, the
+    loops' repeats interleaved (:func:`benchmarks.timing.interleaved`; its clock synchronises CUDA, so
+    queued kernels count)."""
+    return {name: timed.median for name, timed in interleaved(loops, steps, repeats).items()}
 
 
 # ----------------------------------------------------------------------------- ours
@@ -158,8 +136,8 @@ def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: i
     loops = {"raw": Loop(raw), "env.step": Loop(step, leave_trajectory, rejoin_trajectory),
              "step_and_maybe_reset": Loop(step_and_maybe_reset)}
     graphs_before = _compiled_graphs()
-    median_seconds_per_call(loops, WARMUP_STEPS, 1, device)  # warm-up
-    row = Row(batch, n, median_seconds_per_call(loops, steps, repeats, device))
+    median_seconds_per_call(loops, WARMUP_STEPS, 1)  # warm-up
+    row = Row(batch, n, median_seconds_per_call(loops, steps, repeats))
     row.recompiles = _compiled_graphs() - graphs_before
     return row, first_call
 
@@ -181,11 +159,10 @@ def peer_steps(probe_seconds: float, steps: int, repeats: int, budget: float) ->
 
 
 def bench_vmas(batch: int, steps: int, repeats: int, budget: float, seed: int) -> Row:
-    """VMAS ``env.step(actions)`` on the Crossing Corridor geometry (``benchmarks/_vmas_peer.py``)."""
+    """VMAS ``env.step(actions)`` on the Crossing Corridor geometry (:mod:`benchmarks._vmas_peer`)."""
     import vmas
 
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # the peer scenario sits beside this file
-    from _vmas_peer import MPE_ACTIONS_AS_VMAS, LayoutScenario
+    from ._vmas_peer import MPE_ACTIONS_AS_VMAS, LayoutScenario
 
     layout = get_scenario(VMAS_LAYOUT)
     n = layout.n_agents
@@ -208,9 +185,7 @@ def bench_vmas(batch: int, steps: int, repeats: int, budget: float, seed: int) -
 
     probe = loop_over(draw(WARMUP_STEPS))
     probe(1)  # first call (lazy buffers)
-    start = time.perf_counter()
-    probe(WARMUP_STEPS)
-    per_call = (time.perf_counter() - start) / WARMUP_STEPS
+    per_call = median_seconds_per_call({"probe": Loop(probe)}, WARMUP_STEPS, 1)["probe"]
     row = Row(batch, n, {"env.step": None})
     fitted = peer_steps(per_call, steps, repeats, budget)
     if fitted is not None:
@@ -364,9 +339,9 @@ def main(argv=None) -> None:
 
     began = time.perf_counter()
     emit([
-        "## Env throughput (`benchmarks/env_throughput.py`)",
+        "## Env throughput (`python -m benchmarks.env_throughput`)",
         "",
-        f"- command: `{shlex.join(['python', *sys.argv])}`",
+        f"- command: `{shlex.join(['python', '-m', __spec__.name, *sys.argv[1:]])}`",
         f"- date: {datetime.datetime.now().isoformat(timespec='seconds')}",
         f"- {versions()}, Python {platform.python_version()}",
         f"- CPU: {cpu_model()}, {os.cpu_count()} logical cores; torch threads: {torch.get_num_threads()}",

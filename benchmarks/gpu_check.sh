@@ -38,10 +38,10 @@ EOF
 } > "$REPORT"
 step 120 "Tests marked gpu" python -m pytest -m gpu tests/test_gpu.py -q
 step 150 "Env throughput on $DEVICE (ours; VMAS on the CPU as the peer)" \
-  python benchmarks/env_throughput.py --device "$DEVICE" --batch-sizes $BATCHES --steps $STEPS --repeats 3 \
+  python -m benchmarks.env_throughput --device "$DEVICE" --batch-sizes $BATCHES --steps $STEPS --repeats 3 \
   --scenarios bottleneck crossing_corridor --peer-budget 5
 step 120 "Update throughput per algorithm on $DEVICE (batch 1024)" \
-  python benchmarks/update_throughput.py --algorithms --device "$DEVICE" --seconds $SECONDS_PER
+  python -m benchmarks.update_throughput --algorithms --device "$DEVICE" --seconds $SECONDS_PER
 for device in "$DEVICE" cpu; do
   step 150 "A $EPISODES-episode run on $device (paper preset, Bottleneck)" \
     /usr/bin/time -f "wall %e s, max RSS %M KB" python -m torchrl_damac.train experiment=paper device=$device \

@@ -4,8 +4,14 @@
 Reference: github.com/shariqiqbal2810/MAAC (Iqbal & Sha, ICML 2019),
 commit 6174a01251251e6778c4ada26bc8d9cd930e3856, checked out unmodified OUTSIDE this repository
 (``git clone https://github.com/shariqiqbal2810/MAAC /tmp/MAAC``) and named by $MAAC_DIR or
-``--maac-dir``; it is never committed here. ``benchmarks/update_throughput.py --maac-dir DIR`` runs
-this harness in a child process, in the same run as our own rows.
+``--maac-dir``; it is never committed here. ``python -m benchmarks.update_throughput --algorithms
+--maac-dir DIR`` runs this harness in a child process (``python -m benchmarks.maac_reference_harness``
+from the repository root), in the same run as our own rows. It imports torch, numpy and the
+``benchmarks`` package's torch-only modules (``timing``, ``ad_hoc.gemm_replay``), never ``torchrl_damac``.
+
+Timing: :func:`benchmarks.timing.measure` (``torch.utils.benchmark``'s blocked autorange over
+``--seconds`` after ``--warmup`` seconds of discarded blocks): the median updates/s over the timed
+blocks, with its IQR / median beside it in the JSON.
 
 One timed update is exactly what MAAC's main.py does per gradient step:
 
@@ -42,14 +48,18 @@ parameter receives a gradient before each step, so results are the same.
 """
 import argparse
 import importlib
+import importlib.machinery
+import importlib.util
+import itertools
 import json
 import os
 import sys
-import time
 import warnings
 
 import numpy as np
 import torch
+
+from .timing import measure as time_calls
 
 MAAC_COMMIT = "6174a01251251e6778c4ada26bc8d9cd930e3856"
 MAAC_DIR = os.environ.get("MAAC_DIR", "")
@@ -78,6 +88,25 @@ def _apply_shims():
         cg.clip_grad_norm = cg.clip_grad_norm_
 
 
+def _package_from(root, name):
+    """Register the top-level package ``name`` of directory ``root`` in ``sys.modules``, so that
+    ``import name.sub`` (MAAC's own imports: ``from utils.misc import ...``) loads ``root/name/sub.py``.
+    MAAC's ``utils`` and ``algorithms`` have no ``__init__.py``: they become packages whose
+    ``__path__`` is that one directory."""
+    directory = os.path.join(root, name)
+    init = os.path.join(directory, "__init__.py")
+    if os.path.isfile(init):
+        spec = importlib.util.spec_from_file_location(name, init, submodule_search_locations=[directory])
+    else:
+        spec = importlib.machinery.ModuleSpec(name, None, is_package=True)
+        spec.submodule_search_locations = [directory]
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    if spec.loader is not None:
+        spec.loader.exec_module(module)
+    return module
+
+
 def _load_maac():
     """Import MAAC's top-level packages ``utils``/``algorithms`` without
     clobbering (or being clobbered by) same-named packages of the caller."""
@@ -87,17 +116,17 @@ def _load_maac():
     if not os.path.isfile(os.path.join(MAAC_DIR, "algorithms", "attention_sac.py")):
         raise FileNotFoundError("MAAC sources not found in %s" % MAAC_DIR)
     names = ("utils", "algorithms")
-    mine = lambda k: any(k == n or k.startswith(n + ".") for n in names)
+    mine = lambda k: any(k == n or k.startswith(n + ".") for n in names)  # noqa: E731
     saved = {k: sys.modules.pop(k) for k in list(sys.modules) if mine(k)}
-    sys.path.insert(0, MAAC_DIR)
     try:
+        for name in names:
+            _package_from(MAAC_DIR, name)
         sac = importlib.import_module("algorithms.attention_sac")
         buf = importlib.import_module("utils.buffer")
         for m in (sac, buf):
             assert os.path.abspath(m.__file__).startswith(MAAC_DIR), m.__file__
         _maac = (sac.AttentionSAC, buf.ReplayBuffer)
     finally:
-        sys.path.remove(MAAC_DIR)
         for k in [k for k in sys.modules if mine(k)]:
             del sys.modules[k]
         sys.modules.update(saved)
@@ -153,28 +182,19 @@ def _update(model, sample, logger):
 def measure(agents, obs_dim, batch_size=1024, seconds=3.0, warmup=1.0,
             include_sampling=False, buffer_fill=None, pool=8, seed=0,
             threads=1):
-    """Updates per second of MAAC's reference update (see module doc)."""
+    """Timing of MAAC's reference update (see module doc): a
+    :class:`benchmarks.timing.Timing`, whose ``per_second`` is updates/s."""
     torch.set_num_threads(threads)
     model, rb, logger = build(agents, obs_dim, batch_size, buffer_fill, seed)
-    samples = [rb.sample(batch_size, to_gpu=False) for _ in range(pool)]
+    samples = itertools.cycle([rb.sample(batch_size, to_gpu=False) for _ in range(pool)])
 
-    def run_for(duration):
-        n = 0
-        t0 = time.perf_counter()
-        while True:
-            s = rb.sample(batch_size, to_gpu=False) if include_sampling \
-                else samples[n % pool]
-            _update(model, s, logger)
-            n += 1
-            dt = time.perf_counter() - t0
-            if dt >= duration:
-                return n, dt
+    def step():
+        s = rb.sample(batch_size, to_gpu=False) if include_sampling else next(samples)
+        _update(model, s, logger)
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)
-        run_for(warmup)
-        n, dt = run_for(seconds)
-    return n / dt
+        return time_calls(step, seconds, warmup=0, warmup_seconds=warmup)
 
 
 def count_flops(agents, obs_dim, batch_size=1024, seed=0):
@@ -193,10 +213,9 @@ def count_flops(agents, obs_dim, batch_size=1024, seed=0):
 
 
 def layer_gemm_rate(agents, obs_dim, batch_size=1024, seconds=3.0, seed=0):
-    """``(calls/s, FLOPs)`` of one update's layer GEMMs replayed alone (``benchmarks/gemm_replay.py``, which
-    imports torch only): the update's rate if everything but its layer matrix products cost nothing."""
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from gemm_replay import is_layer_product, product_flops, record_products, replay_rate
+    """``(calls/s, FLOPs)`` of one update's layer GEMMs replayed alone (:mod:`benchmarks.ad_hoc.gemm_replay`,
+    which imports torch only): the update's rate if everything but its layer matrix products cost nothing."""
+    from .ad_hoc.gemm_replay import is_layer_product, product_flops, record_products, replay_rate
 
     model, rb, logger = build(agents, obs_dim, batch_size, None, seed)
     sample = rb.sample(batch_size, to_gpu=False)
@@ -237,8 +256,8 @@ def main():
         torch.set_num_interop_threads(1)
     except RuntimeError:
         pass
-    ups = measure(a.agents, a.obs_dim, a.batch_size, a.seconds, a.warmup,
-                  a.include_sampling, a.buffer_fill, seed=a.seed, threads=1)
+    timed = measure(a.agents, a.obs_dim, a.batch_size, a.seconds, a.warmup,
+                    a.include_sampling, a.buffer_fill, seed=a.seed, threads=1)
     flops = count_flops(a.agents, a.obs_dim, a.batch_size, a.seed)
     gemms, layer_flops = (layer_gemm_rate(a.agents, a.obs_dim, a.batch_size, a.seconds, a.seed) if a.gemms
                           else (None, None))
@@ -247,7 +266,8 @@ def main():
         sys.exit("the MAAC reference run imported this project's modules: %r" % bad)
     print(json.dumps({"agents": a.agents, "obs_dim": a.obs_dim,
                       "batch_size": a.batch_size,
-                      "updates_per_s": round(ups, 3),
+                      "updates_per_s": round(timed.per_second, 3),
+                      "iqr_over_median": round(timed.spread, 4),
                       "flops_per_update": flops,
                       "layer_gemms_per_s": None if gemms is None else round(gemms, 3),
                       "layer_flops_per_update": layer_flops,

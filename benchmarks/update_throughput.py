@@ -9,9 +9,13 @@ policy + critic on (o, u ~ pi)), backward of ``loss_actor + loss_qvalue``, one A
 actor and the critic, and one ``SoftUpdate`` of both targets.
 
 The FLOP count of one update uses ``torch.utils.flop_counter``'s per-op formulas (matmuls of the
-forward and backward passes, counted at dispatch). The ceiling is the best sustained rate of a
+forward and backward passes, counted at dispatch). The ceiling is the sustained rate of a
 ``[1024, 128] x [128, 128]`` GEMM loop at the same thread count; ``floor ms = FLOPs / ceiling`` and
 ``of ceiling = floor / measured``.
+
+Every rate is timed by :func:`benchmarks.timing.measure` (``torch.utils.benchmark.Timer.blocked_autorange``
+over ``--seconds``, after 3 untimed calls): the median over its timed blocks; the report ends with the largest
+IQR / median of its rows.
 
 Memory traffic: the same pass records the bytes each op reads and writes (views excluded; see
 :class:`OpCost`). Against the copy bandwidth of a buffer that stays in cache and of one that does
@@ -24,7 +28,8 @@ Each (threads, runtime) configuration runs in a fresh process. ``runtime=tuned``
 ``runtime=default`` is torch's defaults, the peer in the same run. ``page faults/s`` are the process's
 minor page faults while timing.
 
-Run: ``python benchmarks/update_throughput.py [--seconds 3] [--threads 1 2] [--runtime tuned default]``.
+Run (from the repository root): ``python -m benchmarks.update_throughput [--seconds 3] [--threads 1 2]
+[--runtime tuned default]``.
 
 **Per algorithm** (``--algorithms``): one row per method of :mod:`torchrl_damac.algorithms` and map
 (3 and 6 agents), one thread, tuned runtime, batch 1024, each method's own update through the
@@ -33,7 +38,7 @@ the updated critic, ``SoftUpdate``) on one replay sample; COMA one critic step a
 1024 transitions of collected episodes (TD(lambda) targets computed once per batch, not timed);
 MAPPO one clipped-PPO minibatch step (actor and critic, one Adam) on 1024 transitions (GAE computed
 once per batch, not timed). With ``--maac-dir DIR`` (a checkout of shariqiqbal2810/MAAC outside this
-repository) the same run also times MAAC's reference code through ``benchmarks/maac_reference_harness.py``
+repository) the same run also times MAAC's reference code through :mod:`benchmarks.maac_reference_harness`
 in a child process (its ``update_critic`` + ``update_policies`` + ``update_all_targets``, sampling
 excluded, one thread), and the MAAC rows print our speed-up over it.
 """
@@ -45,8 +50,6 @@ import json
 import os
 import platform
 import resource
-import subprocess
-import sys
 import time
 
 import torch
@@ -59,6 +62,9 @@ from torchrl.objectives import SoftUpdate
 from torchrl_damac.modules import make_actor, make_critic
 from torchrl_damac.objectives import DAMACLoss
 from torchrl_damac.runtime import tune_cpu_runtime
+
+from . import run_module
+from . import timing
 
 # (scenario, n_agents, obs_dim) of the paper's two maps, as make_env builds them
 SIZES = (("bottleneck", 3, 18), ("crossing_corridor", 6, 24))
@@ -107,28 +113,6 @@ def build(n_agents: int, obs_dim: int):
     return update
 
 
-def _synchronize(device) -> None:
-    if torch.device(device).type == "cuda":
-        torch.cuda.synchronize(device)
-
-
-def rate(fn, seconds: float, warmup: int = 3, device="cpu") -> float:
-    """Calls per second of ``fn`` (best of 3 windows of ``seconds / 3``); on a GPU each window ends with
-    a synchronisation, so queued kernels count."""
-    for _ in range(warmup):
-        fn()
-    _synchronize(device)
-    best = 0.0
-    for _ in range(3):
-        count, start = 0, time.perf_counter()
-        while time.perf_counter() - start < seconds / 3:
-            fn()
-            count += 1
-        _synchronize(device)
-        best = max(best, count / (time.perf_counter() - start))
-    return best
-
-
 def matmul_ceiling(seconds: float) -> float:
     """FLOP/s of a ``[1024, 128] x [128, 128]`` GEMM loop (2*M*N*K FLOPs per product)."""
     a, b = torch.randn(1024, 128), torch.randn(128, 128)
@@ -139,7 +123,7 @@ def matmul_ceiling(seconds: float) -> float:
         for _ in range(reps):
             torch.mm(a, b, out=out)
 
-    return rate(gemms, seconds) * reps * 2 * 1024 * 128 * 128
+    return timing.per_second(gemms, seconds) * reps * 2 * 1024 * 128 * 128
 
 
 def _tensors(tree) -> list[torch.Tensor]:
@@ -207,7 +191,7 @@ def stream_bandwidth(megabytes: int, seconds: float) -> float:
     cache (a few MB, like one activation) or one that does not (hundreds of MB)."""
     x = torch.randn(megabytes * 2**20 // 4)
     y = torch.empty_like(x)
-    return rate(lambda: y.copy_(x), seconds) * 2 * x.numel() * x.element_size()
+    return timing.per_second(lambda: y.copy_(x), seconds) * 2 * x.numel() * x.element_size()
 
 
 def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list[dict]:
@@ -227,10 +211,12 @@ def measure(threads: int, runtime: str, seconds: float, batch_size: int) -> list
         cost = update_cost(update, batch)
         faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
         start = time.perf_counter()
-        ups = rate(functools.partial(update, batch), seconds)
-        faults_per_s = (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / (time.perf_counter() - start)
+        timed = timing.measure(functools.partial(update, batch), seconds)
+        faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
+        faults_per_s = faults / (time.perf_counter() - start)
         rows.append({
-            "scenario": scenario, "agents": n, "threads": threads, "runtime": runtime, "ups": ups,
+            "scenario": scenario, "agents": n, "threads": threads, "runtime": runtime,
+            "ups": timed.per_second, "spread": timed.spread,
             "faults_per_s": faults_per_s, "ceiling": ceiling, "bandwidth": bandwidth,
             "flops": sum(f for f, _ in cost.ops), "bytes": sum(b for _, b in cost.ops),
             "floors": {where: cost.floors(ceiling, bw) for where, bw in bandwidth.items()},
@@ -294,8 +280,9 @@ def measure_algorithms(seconds: float, batch_size: int, device="cpu") -> list[di
             torch.manual_seed(0)
             update = algorithm_update(algorithm, n, obs_dim, batch_size, device, **config)
             update()  # steady state: the first step also creates Adam's state
+            timed = timing.measure(update, seconds)
             rows.append({"algorithm": name, "scenario": scenario, "agents": n, "flops": update_flops(update),
-                         "ups": rate(update, seconds, device=device)})
+                         "ups": timed.per_second, "spread": timed.spread})
     ceiling = matmul_ceiling(seconds) if device == "cpu" else None
     return [dict(r, ceiling=ceiling) for r in rows]
 
@@ -312,11 +299,10 @@ def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch
                       gemms: bool = False) -> dict:
     """``{"ups", "flops"}`` of MAAC's reference update with ``n`` agents, in a fresh child process; with
     ``gemms`` also ``"layer_gemm_ups"`` and ``"layer_flops"``, its layer GEMMs replayed alone
-    (``benchmarks/gemm_replay.py``)."""
-    harness = os.path.join(os.path.dirname(os.path.abspath(__file__)), "maac_reference_harness.py")
-    cmd = [sys.executable, harness, "--maac-dir", maac_dir, "--agents", str(n), "--obs-dim", str(obs_dim),
-           "--batch-size", str(batch_size), "--seconds", str(seconds)] + (["--gemms"] if gemms else [])
-    result = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+    (:mod:`benchmarks.ad_hoc.gemm_replay`)."""
+    args = ["--maac-dir", os.path.abspath(maac_dir), "--agents", n, "--obs-dim", obs_dim,
+            "--batch-size", batch_size, "--seconds", seconds] + (["--gemms"] if gemms else [])
+    result = json.loads(run_module(f"{__package__}.maac_reference_harness", *args).strip().splitlines()[-1])
     return {"ups": result["updates_per_s"], "flops": result["flops_per_update"],
             "layer_gemm_ups": result.get("layer_gemms_per_s"), "layer_flops": result.get("layer_flops_per_update")}
 
@@ -331,9 +317,9 @@ def main_algorithms(args) -> None:
     where = torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else "cpu"
     print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, device {args.device} "
           f"({where}), load average before: {load}\n")
-    cmd = [sys.executable, __file__, "--child-algorithms", "--seconds", str(args.seconds),
-           "--batch-size", str(args.batch_size), "--device", args.device]
-    rows = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+    out = run_module(__spec__.name, "--child-algorithms", "--seconds", args.seconds,
+                     "--batch-size", args.batch_size, "--device", args.device)
+    rows = json.loads(out.strip().splitlines()[-1])
     reference = maac_reference(args.maac_dir, args.seconds, args.batch_size) if args.maac_dir else {}
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     ceiling = rows[0]["ceiling"]
@@ -356,6 +342,7 @@ def main_algorithms(args) -> None:
         else:
             cells += [""] * 5
         print("| " + " | ".join(map(str, cells)) + " |")
+    print(f"\n{_spread_note(rows)}")
 
 
 def main() -> None:
@@ -393,9 +380,8 @@ def main() -> None:
     for threads in args.threads:
         for runtime in args.runtime:
             # a fresh process per configuration: malloc settings cannot be undone within one
-            cmd = [sys.executable, __file__, "--child", "--threads", str(threads), "--runtime", runtime,
-                   "--seconds", str(args.seconds), "--batch-size", str(args.batch_size)]
-            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+            out = run_module(__spec__.name, "--child", "--threads", threads, "--runtime", runtime,
+                             "--seconds", args.seconds, "--batch-size", args.batch_size)
             rows += json.loads(out.strip().splitlines()[-1])
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     print("| scenario | agents | threads | runtime | updates/s | ms/update | page faults/s | MFLOP/update "
@@ -424,6 +410,12 @@ def main() -> None:
               f"| {fl['dram']['flop']:.1f} | {fl['cache']['traffic']:.1f} / {fl['dram']['traffic']:.1f} "
               f"| {fl['cache']['roofline']:.1f} / {fl['dram']['roofline']:.1f} | {ms:.1f} "
               f"| {ms / fl['dram']['roofline']:.2f} |")
+    print(f"\n{_spread_note(rows)}")
+
+
+def _spread_note(rows: list[dict]) -> str:
+    return (f"updates/s: the median over torch.utils.benchmark's timed blocks (benchmarks.timing); "
+            f"largest IQR / median of these rows: {max(r['spread'] for r in rows):.1%}")
 
 
 if __name__ == "__main__":

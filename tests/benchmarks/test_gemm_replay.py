@@ -1,15 +1,10 @@
-"""``benchmarks/gemm_replay.py``: which products it records, how it classifies them, and that its replay
-runs the same products on operands of the recorded layouts."""
-import importlib.util
+""":mod:`benchmarks.ad_hoc.gemm_replay`: which products it records, how it classifies them, and that its
+replay runs the same products on operands of the recorded layouts."""
 import math
-from pathlib import Path
 
 import torch
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "gemm_replay.py"
-_spec = importlib.util.spec_from_file_location("gemm_replay", _PATH)
-gemm_replay = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(gemm_replay)
+from benchmarks.ad_hoc import gemm_replay
 
 
 def _work():

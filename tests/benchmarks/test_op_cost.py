@@ -1,14 +1,8 @@
-"""The FLOP and memory-traffic accounting of ``benchmarks/update_throughput.py`` against hand counts."""
-import importlib.util
-from pathlib import Path
-
+"""The FLOP and memory-traffic accounting of :mod:`benchmarks.update_throughput` against hand counts."""
 import pytest
 import torch
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "update_throughput.py"
-_spec = importlib.util.spec_from_file_location("update_throughput", _PATH)
-update_throughput = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(update_throughput)
+from benchmarks import update_throughput
 
 
 def _cost(fn):

@@ -3,6 +3,7 @@
 import importlib.util
 import json
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -11,17 +12,16 @@ import pytest
 pytest.importorskip("rliable")
 pytest.importorskip("hydra_plugins.hydra_joblib_launcher")
 
+from benchmarks import reproduce  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[2]
-_spec = importlib.util.spec_from_file_location("reproduce", ROOT / "benchmarks" / "reproduce.py")
-reproduce = importlib.util.module_from_spec(_spec)
-sys.modules["reproduce"] = reproduce  # dataclasses look their module up while the class is made
-_spec.loader.exec_module(reproduce)
 
 
 def _episodes(run: Path) -> int:
     return len((run / "train.csv").read_text().splitlines()) - 1
 
 
+@pytest.mark.slow
 def test_a_restarted_sweep_recomputes_nothing_that_finished(tmp_path):
     base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "--betas", "1"]
     damac = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0" / "seed0"
@@ -47,6 +47,7 @@ def test_a_restarted_sweep_recomputes_nothing_that_finished(tmp_path):
     assert (tmp_path / "table1.md").exists()
 
 
+@pytest.mark.slow
 def test_smoke_scale_writes_every_table_and_figure(tmp_path):
     reproduce.main(["--scale", "smoke", "--out", str(tmp_path)])
     for name in ("table1.md", "table2.md", "table3.md", "fig2.png", "fig3.png", "fig4.png", "results.json",
@@ -78,6 +79,7 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
         assert all(all(c.values()) for c in checks.values()), checks
 
 
+@pytest.mark.slow
 def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tmp_path):
     base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
             "--betas", "1", "--methods", "damac", "--episodes", "2"]
@@ -101,6 +103,7 @@ def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tm
     assert log.count("is finished (2 episodes") == 3
 
 
+@pytest.mark.slow
 def test_a_sweep_of_one_process_per_seed_is_not_taken_over_by_side_by_side(tmp_path):
     base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
             "--betas", "1", "--methods", "damac", "--episodes", "2"]
@@ -138,3 +141,16 @@ def test_a_missing_argument_is_one_line_naming_it(capsys, argv, message):
         reproduce.main(argv)
     err = capsys.readouterr().err
     assert exit_.value.code == 2 and err.startswith(message) and err.count("\n") == 1, err
+
+
+@pytest.mark.slow
+def test_it_runs_as_a_script_and_as_a_module_alike(tmp_path):
+    """``python benchmarks/reproduce.py`` (the docs' command) and ``python -m benchmarks.reproduce`` print the
+    same commands, from any working directory for the script."""
+    args = ["--scale", "smoke", "--dry-run", "--scenarios", "bottleneck", "--out", str(tmp_path / "out")]
+    script = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "reproduce.py"), *args], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300)
+    module = subprocess.run([sys.executable, "-m", "benchmarks.reproduce", *args], cwd=ROOT,
+                            capture_output=True, text=True, timeout=300)
+    assert script.returncode == 0 and module.returncode == 0, script.stderr[-2000:] + module.stderr[-2000:]
+    assert script.stdout == module.stdout and "torchrl_damac.train" in script.stdout

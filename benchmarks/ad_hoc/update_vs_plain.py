@@ -1,6 +1,7 @@
 """DAMAC's update against a plain-torch update of the same algorithm, measured in the same process.
 
-    python benchmarks/update_vs_plain.py [--agents 3 6] [--batch-size 1024] [--threads 1] [--seconds 3] [--repeats 3]
+    python -m benchmarks.ad_hoc.update_vs_plain [--agents 3 6] [--batch-size 1024] [--threads 1] [--seconds 3]
+                                                [--repeats 3]
 
 The peer is what one writes without TorchRL or TensorDict: per-agent weights ``[n, out, in]`` and one
 ``torch.bmm`` per layer, the critic input ``x_i = [o_1..o_n | 1h(u_j), j != i]`` built explicitly,
@@ -8,22 +9,20 @@ Algorithm 1's order (critic step, then the policies with the updated critic, the
 targets by one ``torch._foreach_lerp_``), Adam (fused) for each. The same sizes as the paper (2 x 128
 leaky ReLU, batch 1024, 5 actions, tau 1e-3). Ours is :class:`torchrl_damac.algorithms.Damac`'s
 ``update`` on a TensorDict replay sample. The two alternate, ``--repeats`` windows of ``--seconds``
-each; printed: updates/s (median) and ours / plain.
+each (:func:`benchmarks.timing.per_second`: the median over a window's timed blocks); printed: updates/s
+(the median over the windows) and ours / plain.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import statistics
-import sys
-import time
-from pathlib import Path
 
 import torch
 import torch.nn.functional as F
 from tensordict import TensorDict
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from ..timing import per_second
 
 OBS_PER_AGENT = {3: 18, 6: 36}  # Bottleneck's 3 agents; the 6-agent open map's observation size
 
@@ -106,16 +105,6 @@ def _sample(n: int, obs: int, batch: int) -> TensorDict:
                                                               "terminated": flags}, [batch])}, [batch])
 
 
-def _rate(step, seconds: float) -> float:
-    for _ in range(3):
-        step()
-    count, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        step()
-        count += 1
-    return count / (time.perf_counter() - start)
-
-
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, nargs="+", default=[3, 6])
@@ -146,8 +135,8 @@ def main(argv=None) -> None:
         lam = sample["next", "agents", "lambda"].squeeze(-1).transpose(0, 1)
         rates = {"ours": [], "plain": []}
         for _ in range(args.repeats):
-            rates["ours"].append(_rate(lambda: ours.update(sample), args.seconds))
-            rates["plain"].append(_rate(lambda: plain.update(o, u, r, o2, lam), args.seconds))
+            rates["ours"].append(per_second(lambda: ours.update(sample), args.seconds))
+            rates["plain"].append(per_second(lambda: plain.update(o, u, r, o2, lam), args.seconds))
         a, b = statistics.median(rates["ours"]), statistics.median(rates["plain"])
         print(f"| {n} | {a:.1f} | {b:.1f} | {a / b:.2f} |", flush=True)
 

@@ -15,17 +15,17 @@ Products split in two kinds:
 * **per-sample** products: a ``bmm`` batched over samples (and heads), as attention computes its
   logits and weighted sums; a fused attention kernel would replace these.
 
-Self-contained (torch only), so that ``maac_reference_harness.py`` can use it on the reference's code
-without importing this project.
+Torch and :mod:`benchmarks.timing` only, so that :mod:`benchmarks.maac_reference_harness` can use it on the
+reference's code without importing this project.
 """
 from __future__ import annotations
-
-import time
 
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 from torch.utils._pytree import tree_map
 from torch.utils.flop_counter import flop_registry
+
+from ..timing import per_second
 
 LAYER_MAX_BATCH = 64  # more matrices in one batched product than this: one per sample
 
@@ -96,14 +96,6 @@ def replay(products: list[tuple]):
 
 
 def replay_rate(products: list[tuple], seconds: float, warmup: float = 0.5) -> float:
-    """Calls per second of ``replay(products)`` over ``seconds`` (after ``warmup`` seconds untimed)."""
-    run = replay(products)
-    for window in (warmup, seconds):
-        count, start = 0, time.perf_counter()
-        while True:
-            run()
-            count += 1
-            elapsed = time.perf_counter() - start
-            if elapsed >= window:
-                break
-    return count / elapsed
+    """Calls per second of ``replay(products)`` over ``seconds`` (after ``warmup`` seconds untimed), the
+    median of :func:`benchmarks.timing.measure`."""
+    return per_second(replay(products), seconds, warmup=1, warmup_seconds=warmup)

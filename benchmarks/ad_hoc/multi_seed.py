@@ -1,7 +1,7 @@
 """Seeds side by side in one process against one process per seed, timed as whole processes.
 
-    python benchmarks/multi_seed.py [--seeds 6] [--episodes 48] [--repeats 3] [--env bottleneck] [--parallel 2]
-                                    [--method damac]
+    python -m benchmarks.ad_hoc.multi_seed [--seeds 6] [--episodes 48] [--repeats 3] [--env bottleneck]
+                                           [--parallel 2] [--method damac]
 
 Two ways to train seeds ``0 .. S-1`` of the paper preset (``--method``: a ``conf/method`` name, DAMAC by
 default; no evaluation but the first and the last, no checkpoint but the last), each timed from the

@@ -13,7 +13,7 @@ with greedy actions, then prints for each run:
   the counterfactual advantage and the mean ``beta * lambda_i``: eq. 3 weights ``log pi`` by their
   sum, so when the second dwarfs the first the policy gradient is mostly the lambda term.
 
-Usage: ``python benchmarks/policy_diagnosis.py RUN [RUN ...]``.
+Usage: ``python -m benchmarks.ad_hoc.policy_diagnosis RUN [RUN ...]``.
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """How cost grows with the fleet: env steps/s and updates/s for 3, 6, 12 and 24 agents on one open map.
 
-    python benchmarks/fleet_scaling.py [--agents 3 6 12 24] [--seconds 3] [--batches 64 1024]
+    python -m benchmarks.ad_hoc.fleet_scaling [--agents 3 6 12 24] [--seconds 3] [--batches 64 1024]
 
 The map is ``open_room`` with ``n_agents`` agents (independent spawns: the room is too small for 24
 separated discs, which does not matter for timing). Env rows time ``step_and_maybe_reset`` with the
@@ -8,28 +8,27 @@ lambda transform, random actions, one thread. Update rows time one update of DAM
 critic reads all n observations and the others' actions, and there are n critics, so its cost should
 grow about as n^2) and of MAAC (attention over the others: per-agent encoders plus an n x n attention,
 n^2 only in the small attention products), at batch 1024, one thread, through the ``Algorithm``
-interface as ``update_throughput.py --algorithms`` does. The exponent ``p`` is the least-squares slope
+interface as ``benchmarks.update_throughput --algorithms`` does (every rate the median of
+:func:`benchmarks.timing.per_second` over ``--seconds``). The exponent ``p`` is the least-squares slope
 of log(time) against log(n). The last column converts an update's time into the update cost of 10k
 episodes of 200 steps at the paper's schedule (4 updates per 100 env steps counted over the 8
 rollouts: 80k updates). With ``--maac-dir DIR`` (a checkout of shariqiqbal2810/MAAC outside this
-repository, as for ``update_throughput.py``) each fleet size also times MAAC's reference update in a
+repository, as for ``benchmarks.update_throughput``) each fleet size also times MAAC's reference update in a
 child process of the same run, beside our MAAC.
 """
 from __future__ import annotations
 
 import argparse
 import os
-import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from update_throughput import algorithm_update, maac_reference_at, rate  # noqa: E402
+from torchrl_damac.envs import make_env
+from torchrl_damac.runtime import tune_cpu_runtime
 
-from torchrl_damac.envs import make_env  # noqa: E402
-from torchrl_damac.runtime import tune_cpu_runtime  # noqa: E402
+from ..timing import per_second
+from ..update_throughput import algorithm_update, maac_reference_at
 
 PAPER_UPDATES_10K = 10_000 * 200 // 100 * 4  # 10k episodes x 200 steps, 4 updates per 100 env steps
 
@@ -47,7 +46,7 @@ def env_steps_per_s(n_agents: int, batch: int, seconds: float) -> tuple[float, i
         _, state["td"] = env.step_and_maybe_reset(state["td"])
         state["t"] += 1
 
-    return rate(step, seconds) * batch, obs_dim
+    return per_second(step, seconds) * batch, obs_dim
 
 
 def exponent(ns, values) -> float:
@@ -79,7 +78,7 @@ def main(argv=None) -> None:
             torch.manual_seed(0)
             update = algorithm_update(name, n, obs_dim, 1024)
             update()
-            ups[name].append(rate(update, args.seconds))
+            ups[name].append(per_second(update, args.seconds))
     reference = [maac_reference_at(args.maac_dir, n, d, args.seconds, 1024)["ups"] for n, d in zip(args.agents, obs_dims)
                  ] if args.maac_dir else []
     compare = bool(reference) and "maac" in ups

@@ -1,6 +1,7 @@
 """Where a training run's time goes: collect, store, sample, update, log, evaluate.
 
-    python benchmarks/cycle_breakdown.py [--env bottleneck] [--episodes 200] [--threads 1] [overrides ...]
+    python -m benchmarks.ad_hoc.cycle_breakdown [--env bottleneck] [--episodes 200] [--threads 1]
+                                                [overrides ...]
 
 Trains one run of the app's :class:`~torchrl_damac.train.Trainer` (the paper preset, no evaluation
 but the first and the last, no checkpoint) with timers around its phases, and prints a table:

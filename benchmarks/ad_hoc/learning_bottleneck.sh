@@ -7,10 +7,13 @@
 # Results: $OUT/<run>/ (default OUT=benchmarks/results/learning).
 # Restartable: a run whose train.csv holds EPISODES episodes is skipped, one with a checkpoint resumes
 # from it exactly (the checkpoint holds the replay buffer), so a sweep can span sittings.
-# Then: python benchmarks/learning_report.py "$OUT"
+# The committed summaries ($OUT/summary.md, curves.png, train_curves.png) were made by
+# benchmarks/learning_report.py, retired (benchmarks/ad_hoc/README.md). Tables from the runs now (runs that
+# differ only by TAG/EXTRA share a method label: give each its own OUT):
+#   python -c "from torchrl_damac.analysis.runs import find_runs; from torchrl_damac.analysis.paper_tables import table1_markdown; print(table1_markdown(find_runs('$OUT'), '$OUT', {}, []))"
 set -euo pipefail
-cd "$(dirname "$0")/.."
-. benchmarks/run_or_resume.sh
+cd "$(dirname "$0")/../.."
+. benchmarks/ad_hoc/run_or_resume.sh
 EPISODES="${EPISODES:-6000}"
 SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/learning}"

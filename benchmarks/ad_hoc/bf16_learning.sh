@@ -4,12 +4,14 @@
 # run side by side, one torch thread each, so their wall times are comparable; seeds run in turn.
 # On a CPU without bfloat16 GEMMs, bf16's GEMMs go through float32 with bfloat16's numbers
 # (torchrl_damac/modules/bf16_gemm.py), so this measures bfloat16's arithmetic, not that CPU's speed.
-# Results: $OUT/bottleneck-quick-<precision>_beta2.0_seed<s>/ (the names benchmarks/learning_report.py reads) (default OUT=benchmarks/results/bf16_learning).
-# Restartable like the other sweeps (benchmarks/run_or_resume.sh).
-# Then: python benchmarks/learning_report.py "$OUT" --out "$OUT/report"
+# Results: $OUT/bottleneck-quick-<precision>_beta2.0_seed<s>/ (default OUT=benchmarks/results/bf16_learning).
+# Restartable like the other sweeps (benchmarks/ad_hoc/run_or_resume.sh).
+# The committed report ($OUT/report/) was made by benchmarks/learning_report.py, retired (benchmarks/ad_hoc/README.md).
+# Tables from the runs now (the two precisions share a method label: give each its own OUT to compare them):
+#   python -c "from torchrl_damac.analysis.runs import find_runs; from torchrl_damac.analysis.paper_tables import table1_markdown; print(table1_markdown(find_runs('$OUT'), '$OUT', {}, []))"
 set -euo pipefail
-cd "$(dirname "$0")/.."
-. benchmarks/run_or_resume.sh
+cd "$(dirname "$0")/../.."
+. benchmarks/ad_hoc/run_or_resume.sh
 EPISODES="${EPISODES:-1600}"
 OUT="${OUT:-benchmarks/results/bf16_learning}"
 mkdir -p "$OUT"

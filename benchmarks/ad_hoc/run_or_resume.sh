@@ -1,4 +1,5 @@
-# Sourced by the sweep scripts: run_or_resume DIR EPISODES OVERRIDES... starts one app run in the
+# Sourced by the sweep scripts of benchmarks/ad_hoc/ (from the repository root:
+# . benchmarks/ad_hoc/run_or_resume.sh): run_or_resume DIR EPISODES OVERRIDES... starts one app run in the
 # background into DIR, skips it if its train.csv already holds EPISODES episodes, and resumes it
 # exactly from its checkpoint if it has one (the checkpoint holds the replay buffer and RNG streams).
 run_or_resume() {

@@ -4,7 +4,7 @@ Paper: "Domain-Aware Multiagent Reinforcement Learning in Navigation", section I
 trivially precomputed with minimal cost". Goal of issue 3: the transform costs under 10 % of the env
 step at B = 4096.
 
-Per scenario, in the same run and interleaved (best of the repeats):
+Per scenario, in the same run and interleaved (best of the repeats, :func:`benchmarks.timing.interleaved`):
 
 * ``env step``: the collector's loop ``env.step_and_maybe_reset`` of a ``NavigationEnv`` (physics,
   sensors, reward, TorchRL bookkeeping), random actions;
@@ -13,13 +13,13 @@ Per scenario, in the same run and interleaved (best of the repeats):
 * ``precompute``: building ``AStarLambda(scenario)`` (rasterise, all-pairs Dijkstra, route checks,
   normalisation), at the default resolution and finer ones.
 
-Run: ``python benchmarks/lambda_cost.py [--num-envs 4096] [--repeats 9] [--steps 20] [--threads 1]``.
+Run: ``python -m benchmarks.ad_hoc.lambda_cost [--num-envs 4096] [--repeats 9] [--steps 20] [--threads 1]``.
 """
 from __future__ import annotations
 
 import argparse
+import functools
 import platform
-import time
 
 import torch
 from torchrl.envs import TransformedEnv
@@ -28,34 +28,32 @@ from torchrl_damac import get_scenario, make_env
 from torchrl_damac.domain import AStarLambda
 from torchrl_damac.domain.fields import clear_field_cache
 
+from ..timing import Loop, interleaved
+
 SCENARIOS = ("bottleneck", "crossing_corridor")
 
 
-def time_steps(env, state, actions, steps: int) -> float:
-    """Seconds per step of the loop a collector runs: ``env.step_and_maybe_reset`` on the previous root."""
-    start = time.perf_counter()
+def run_steps(env, state, actions, steps: int) -> None:
+    """The loop a collector runs: ``env.step_and_maybe_reset`` on the previous root."""
     for k in range(steps):
         state[0].set(("agents", "action"), actions[k % len(actions)])
         _, state[0] = env.step_and_maybe_reset(state[0])
-    return (time.perf_counter() - start) / steps
 
 
-def time_call(transform, next_td, steps: int) -> float:
-    start = time.perf_counter()
+def run_calls(transform, next_td, steps: int) -> None:
     for _ in range(steps):
         transform._call(next_td)
-    return (time.perf_counter() - start) / steps
 
 
 def time_build(scenario, resolution, repeats: int) -> tuple[float, int]:
-    times, n_free = [], 0
-    for _ in range(repeats):
-        clear_field_cache()  # time the computation, not LambdaField's cache of it
-        start = time.perf_counter()
-        transform = AStarLambda(scenario, resolution=resolution)
-        times.append(time.perf_counter() - start)
-        n_free = transform.field.grid.n_free
-    return min(times), n_free
+    built = []
+
+    def build(count: int) -> None:
+        built.append(AStarLambda(scenario, resolution=resolution))
+
+    # clear_field_cache: time the computation, not LambdaField's cache of it
+    timed = interleaved({"build": Loop(build, before=clear_field_cache)}, 1, repeats)["build"]
+    return timed.best, built[-1].field.grid.n_free
 
 
 def main() -> None:
@@ -79,15 +77,14 @@ def main() -> None:
         g = torch.Generator().manual_seed(0)
         actions = torch.randint(0, 5, (16, B, base.scenario.n_agents), generator=g).to(args.device)
         td_base, td_lam = [base.reset()], [lam.reset()]
-        time_steps(base, td_base, actions, 3)  # warm-up
-        time_steps(lam, td_lam, actions, 3)
-        plain, shaped, lookup = [], [], []
+        run_steps(base, td_base, actions, 3)  # warm-up
+        run_steps(lam, td_lam, actions, 3)
         next_td = td_lam[0].exclude(("agents", "lambda"))
-        for _ in range(args.repeats):
-            plain.append(time_steps(base, td_base, actions, args.steps))
-            shaped.append(time_steps(lam, td_lam, actions, args.steps))
-            lookup.append(time_call(lam.transform, next_td, args.steps))
-        p, s, c = (min(x) * 1e3 for x in (plain, shaped, lookup))
+        timed = interleaved({"plain": Loop(functools.partial(run_steps, base, td_base, actions)),
+                             "shaped": Loop(functools.partial(run_steps, lam, td_lam, actions)),
+                             "lookup": Loop(functools.partial(run_calls, lam.transform, next_td))},
+                            args.steps, args.repeats)
+        p, s, c = (timed[k].best * 1e3 for k in ("plain", "shaped", "lookup"))
         print(f"| {name} | {p:.2f} | {s:.2f} | {(s - p) / p:+.1%} | {c:.3f} | {c / p:.1%} |")
 
     print("\n| scenario | resolution | grid | free cells | table entries | precompute (ms) |")

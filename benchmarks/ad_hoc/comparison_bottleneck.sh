@@ -7,10 +7,12 @@
 # (default for damac: algo.entropy_coeff=0.01, the setting of benchmarks/results/learning_algorithm1).
 # Results: $OUT/<algo>_beta<b>_seed<s>/ (default OUT=benchmarks/results/comparison).
 # Restartable: a finished run is skipped, an unfinished one resumes exactly from its checkpoint.
-# Then: python benchmarks/comparison_report.py "$OUT"
+# The committed summary ($OUT/summary.md, curves.png, train_curves.png, heatmaps_by_algorithm.png) was made by
+# benchmarks/comparison_report.py, retired (benchmarks/ad_hoc/README.md). Tables from the runs now:
+#   python -c "from torchrl_damac.analysis.runs import find_runs; from torchrl_damac.analysis.paper_tables import table1_markdown; print(table1_markdown(find_runs('$OUT'), '$OUT', {}, []))"
 set -euo pipefail
-cd "$(dirname "$0")/.."
-. benchmarks/run_or_resume.sh
+cd "$(dirname "$0")/../.."
+. benchmarks/ad_hoc/run_or_resume.sh
 EPISODES="${EPISODES:-1000}"
 SEEDS="${SEEDS:-0 1}"
 OUT="${OUT:-benchmarks/results/comparison}"

@@ -4,26 +4,24 @@
 elementwise products with the batch innermost, or as one small ``bmm`` per sample and head; which
 one is chosen by the size of the broadcast products (``_BROADCAST_MAX_ELEMENTS`` in
 ``torchrl_damac/modules/attention_critic.py``). This times MAAC's whole update (as
-``benchmarks/update_throughput.py --algorithms`` does: one thread, batch 1024, tuned runtime) with each
-computation forced, alternating windows of ``--seconds`` so that both see the same machine, and prints
-the median ratio.
+``python -m benchmarks.update_throughput --algorithms`` does: one thread, batch 1024, tuned runtime) with
+each computation forced, alternating windows of ``--seconds`` (each timed by
+:func:`benchmarks.timing.per_second`) so that both see the same machine, and prints the median ratio.
 
-Run: ``python benchmarks/attention_paths.py [--agents 3 4 6 8] [--rounds 8] [--seconds 1]``.
+Run: ``python -m benchmarks.ad_hoc.attention_paths [--agents 3 4 6 8] [--rounds 8] [--seconds 1]``.
 """
 from __future__ import annotations
 
 import argparse
 import statistics
-import sys
-from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from update_throughput import algorithm_update, rate  # noqa: E402
+import torchrl_damac.modules.attention_critic as attention_critic
+from torchrl_damac.runtime import tune_cpu_runtime
 
-import torchrl_damac.modules.attention_critic as attention_critic  # noqa: E402
-from torchrl_damac.runtime import tune_cpu_runtime  # noqa: E402
+from ..timing import per_second
+from ..update_throughput import algorithm_update
 
 ALWAYS, NEVER = 1 << 62, 0  # values of _BROADCAST_MAX_ELEMENTS forcing the broadcast and the bmm path
 
@@ -47,7 +45,7 @@ def main(argv=None) -> None:
         for _ in range(args.rounds):
             for limit, out in ((ALWAYS, broadcast), (NEVER, bmm)):
                 attention_critic._BROADCAST_MAX_ELEMENTS = limit
-                out.append(rate(update, args.seconds, warmup=1))
+                out.append(per_second(update, args.seconds, warmup=1))
         attention_critic._BROADCAST_MAX_ELEMENTS = default
         ratios = [a / b for a, b in zip(broadcast, bmm)]
         chosen = "broadcast" if attention_critic._attends_by_broadcast(1, n, 128, 1024) else "bmm"

@@ -7,20 +7,21 @@ thread; the table prints each side's median and the median (and range) of the pe
 
 Ours: ``algo=maac`` through the ``Algorithm`` interface, one off-policy update (critic step, policy
 step, ``SoftUpdate``) on one replay sample, the tuned runtime as the Trainer applies it (see
-``benchmarks/update_throughput.py``). Reference: ``benchmarks/maac_reference_harness.py`` (its
+:mod:`benchmarks.update_throughput`). Reference: :mod:`benchmarks.maac_reference_harness` (its
 ``update_critic`` + ``update_policies`` + ``update_all_targets``, sampling excluded) on a checkout of
 shariqiqbal2810/MAAC outside this repository. Observation size ``12 + 2n``: the Bottleneck's 18 at 3
-agents, the Crossing Corridor's 24 at 6, the open map's at every n (``benchmarks/fleet_scaling.py``).
+agents, the Crossing Corridor's 24 at 6, the open map's at every n (:mod:`benchmarks.ad_hoc.fleet_scaling`).
+Each side's rate is the median of :func:`benchmarks.timing.measure` over its window.
 
 With ``--gemms`` each side's child also replays its update's layer GEMMs alone
-(``benchmarks/gemm_replay.py``: every ``mm``/``bmm``/``baddbmm`` of a network layer, same shapes and
+(:mod:`benchmarks.ad_hoc.gemm_replay`: every ``mm``/``bmm``/``baddbmm`` of a network layer, same shapes and
 strides, nothing else) and the table adds ``reference / our layer GEMMs alone``: how much faster than
 the reference an update could be if everything but those GEMMs cost nothing. Both sides do the same
 layer FLOPs (the FLOP columns), so that is a ceiling on the ratio for any implementation of these
 networks at this batch size on this CPU, short of faster GEMMs.
 
-Run: ``python benchmarks/maac_vs_reference.py --maac-dir /tmp/MAAC [--agents 3 6] [--rounds 5] [--seconds 3]
-[--gemms]``.
+Run: ``python -m benchmarks.ad_hoc.maac_vs_reference --maac-dir /tmp/MAAC [--agents 3 6] [--rounds 5]
+[--seconds 3] [--gemms]``.
 """
 from __future__ import annotations
 
@@ -28,12 +29,10 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from update_throughput import algorithm_update, maac_reference_at, rate  # noqa: E402
+from .. import run_module
+from ..timing import per_second
+from ..update_throughput import algorithm_update, maac_reference_at
 
 
 def obs_dim_for(n_agents: int) -> int:
@@ -47,15 +46,16 @@ def ours_child(n_agents: int, seconds: float, batch_size: int, gemms: bool) -> N
     (runs in a fresh process)."""
     import torch
 
-    from gemm_replay import is_layer_product, product_flops, record_products, replay_rate
     from torchrl_damac.runtime import tune_cpu_runtime
+
+    from .gemm_replay import is_layer_product, product_flops, record_products, replay_rate
 
     torch.set_num_threads(1)
     tune_cpu_runtime()
     torch.manual_seed(0)
     update = algorithm_update("maac", n_agents, obs_dim_for(n_agents), batch_size)
     update()  # Adam's state
-    result = {"ups": rate(update, seconds)}
+    result = {"ups": per_second(update, seconds)}
     if gemms:
         layers = [p for p in record_products(update) if is_layer_product(p)]
         result.update(layer_gemm_ups=replay_rate(layers, seconds), layer_flops=sum(map(product_flops, layers)))
@@ -63,9 +63,8 @@ def ours_child(n_agents: int, seconds: float, batch_size: int, gemms: bool) -> N
 
 
 def ours_at(n_agents: int, seconds: float, batch_size: int, gemms: bool = False) -> dict:
-    cmd = [sys.executable, __file__, "--child", "--agents", str(n_agents), "--seconds", str(seconds),
-           "--batch-size", str(batch_size)] + (["--gemms"] if gemms else [])
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    out = run_module(__spec__.name, "--child", "--agents", n_agents, "--seconds", seconds,
+                     "--batch-size", batch_size, *(["--gemms"] if gemms else []))
     return json.loads(out.strip().splitlines()[-1])
 
 

@@ -1,34 +1,28 @@
 """bfloat16 GEMMs on this CPU: torch's native kernel, the float32 route of ``algo.precision=bf16``
 (:mod:`torchrl_damac.modules.bf16_gemm`) and float32, at the update's shapes, one thread.
 
-    python benchmarks/bf16_gemm.py [--seconds 2]
+    python -m benchmarks.ad_hoc.bf16_gemm [--seconds 2]
 
 Prints one row per shape (``bmm`` of ``[n, 128, k] x [n, k, 1024]``, the per-agent layers of a batch of
-1024) with milliseconds per GEMM and the ratios against float32 measured in the same run.
+1024) with milliseconds per GEMM (the median of :func:`benchmarks.timing.measure` over ``--seconds / 3``)
+and the ratios against float32 measured in the same run.
 """
 from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import torch
 
 from torchrl_damac.modules.bf16_gemm import Bf16GemmsViaFloat32, cpu_has_bf16_gemm
 
+from ..timing import measure
+
 SHAPES = [(3, 128, 128, 1024), (6, 128, 128, 1024), (3, 128, 64, 1024), (6, 128, 174, 1024)]
 
 
 def ms_per_call(fn, seconds: float) -> float:
-    fn()
-    best = float("inf")
-    for _ in range(3):  # best of three windows
-        count, start = 0, time.perf_counter()
-        while time.perf_counter() - start < seconds / 3:
-            fn()
-            count += 1
-        best = min(best, (time.perf_counter() - start) / count)
-    return 1e3 * best
+    return 1e3 * measure(fn, seconds / 3, warmup=1).median
 
 
 def main() -> None:

@@ -1,6 +1,7 @@
 """Soak: train for 1M env steps at the paper preset and watch resident memory and the losses.
 
-    python benchmarks/soak.py [--env crossing_corridor] [--env-steps 1000000] [--every 100000] [overrides ...]
+    python -m benchmarks.ad_hoc.soak [--env crossing_corridor] [--env-steps 1000000] [--every 100000]
+                                     [overrides ...]
 
 Every ``--every`` env steps it prints the process's resident memory (``VmRSS``), the bytes of replay
 buffer filled so far (transitions held x bytes per transition; the storage is allocated once, at the
