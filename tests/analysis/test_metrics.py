@@ -4,10 +4,9 @@ then collapses."""
 import numpy as np
 import pytest
 
-from torchrl_damac.analysis.metrics import (effective_window, episodes_to_fraction,
-                                            episodes_to_fraction_of_max, highest_reward, mean_curve, mean_std,
-                                            moving_average, per_run_highest, smooth, summarise_times,
-                                            time_to_success)
+from torchrl_damac.analysis.metrics import (effective_window, episodes_to_fraction_of_max, highest_reward,
+                                            mean_curve, mean_std, moving_average, per_run_highest, smooth,
+                                            summarise_times, time_to_success)
 from torchrl_damac.analysis.plots import moving_average as plots_moving_average
 
 
@@ -87,8 +86,6 @@ def test_a_curve_below_the_reference_is_not_reached():
 
 def test_a_run_that_never_learns_is_censored_at_the_budget_not_ranked_fastest():
     episodes, flat = [0, 100, 200, 300], [-50.0, -50.0, -50.0, -50.0]
-    # the old relative threshold R0 + 0.95 (R_max - R0) calls a flat curve converged at once
-    assert episodes_to_fraction(episodes, flat, 0.95, r_max=max(flat), window=1, hold=3) == 0.0
     assert str(episodes_to_fraction_of_max(episodes, flat)) == "undefined (-50 <= 0)"
     event = time_to_success(episodes, [0.0, 0.1, 0.0, 0.2], 0.5, wall_time=[0, 5, 9, 14], budget=1000)
     assert (event.episodes, event.censored, event.wall_time) == (1000.0, True, 14.0)
@@ -106,15 +103,6 @@ def test_kaplan_meier_median_counts_the_censored_runs():
     assert str(summarise_times([1000, 1000], [True, True])) == "> 1000 (0/2)"
     assert str(summarise_times([200, 100, 300], [False] * 3)) == "200 (3/3)"
     assert summarise_times([60, 180], [False, False]).format(" min", 60.0) == "1 min (2/2)"
-
-
-def test_legacy_relative_threshold_needs_a_hold():
-    episodes = [0, 100, 200, 300, 400, 500]
-    returns = [-100, -12, -100, -10, -5, -5]  # window 1: no smoothing
-    # threshold = -100 + 0.9 * (-5 - -100) = -14.5: first at 100, but it drops at 200; holds from 300 on
-    assert episodes_to_fraction(episodes, returns, 0.9, r_max=-5, window=1, hold=3) == 300.0
-    assert episodes_to_fraction(episodes, returns, 0.9, r_max=-5, window=1, hold=1) == 100.0
-    assert episodes_to_fraction([0, 1, 2], [0, 1, 0], 0.95, r_max=10, window=1, hold=1) is None
 
 
 def test_mean_std():

@@ -31,10 +31,6 @@ include the untrained evaluation at episode 0; the clipped window is printed wit
 budget (its last evaluation: ``(budget, censored=True)``), never dropped; over seeds
 :func:`summarise_times` gives the Kaplan-Meier median (scipy) and the count reached/total, or
 "median > budget" where fewer than half of the runs got there.
-
-:func:`episodes_to_fraction` (``R0 + X (R_max - R0)`` relative to a run's own best, with a hold) is the
-old metric, kept only for ``benchmarks/learning_report.py``: **not for comparisons**; a run that never
-learned reaches 95% of its own (absent) rise at once and is ranked fastest.
 """
 from __future__ import annotations
 
@@ -45,7 +41,7 @@ import numpy as np
 
 __all__ = ["moving_average", "effective_window", "smooth", "CellCurve", "mean_curve", "highest_reward",
            "per_run_highest", "Threshold", "episodes_to_fraction_of_max", "TimeToEvent", "time_to_success",
-           "SurvivalSummary", "summarise_times", "mean_std", "episodes_to_fraction"]
+           "SurvivalSummary", "summarise_times", "mean_std"]
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -291,21 +287,3 @@ def mean_std(values: Sequence[float]) -> tuple[float, float]:
     v = np.asarray(values, dtype=np.float64)
     return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
 
-
-def episodes_to_fraction(episodes: Sequence[float], returns: Sequence[float], fraction: float, r_max: float,
-                         window: int = 5, hold: int = 3) -> float | None:
-    """**Not for comparisons** (kept for ``benchmarks/learning_report.py``): the first episode from which a
-    run's curve smoothed over ``window`` stays ``>= R0 + fraction (r_max - R0)`` for ``hold`` evaluations.
-
-    Relative to the run's own rise from ``R0`` (its first evaluation), it ranks a run that never learned as
-    fastest (a flat curve is at 95% of its own rise at once); use :func:`episodes_to_fraction_of_max` or
-    :func:`time_to_success`. ``episodes``, ``returns``: ``[K]``. Returns None when never held.
-    """
-    episodes = np.asarray(episodes, dtype=np.float64)
-    curve = moving_average(np.asarray(returns, dtype=np.float64), window)
-    threshold = curve[0] + fraction * (r_max - curve[0])
-    above = curve >= threshold
-    for k in range(len(above) - hold + 1):
-        if above[k:k + hold].all():
-            return float(episodes[k])
-    return None
