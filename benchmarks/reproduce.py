@@ -5,8 +5,9 @@
 1. **Runs**, through Hydra multirun of ``damac-train`` with ``resume=auto``: a restart skips every
    finished run and resumes every unfinished one from its checkpoint, so a scale can be carried over
    several sittings (run the same command again). They land in ``DIR/runs/main/<scenario>/<method>_beta<b>/
-   seed<k>`` (Tables I and III, Fig. 2-4) and ``DIR/runs/long/...`` (Table II: Crossing Corridor with
-   longer episodes). ``--launcher`` picks Hydra's launcher: ``joblib`` (local processes, the default),
+   seed<k>`` (Tables I and III, Fig. 2-4), ``DIR/runs/long/...`` (Table II: Crossing Corridor with
+   longer episodes) and, for a scale with a tuned schedule, ``DIR/runs/tuned/...`` (the off-policy methods
+   again under it). ``--launcher`` picks Hydra's launcher: ``joblib`` (local processes, the default),
    ``submitit_local``, ``submitit_slurm`` / ``submitit_slurm_cpu`` (SLURM) or ``ray_local`` (a local Ray
    cluster); the last three need ``pip install 'torchrl_damac[launchers]'``. ``--side-by-side`` trains
    each method and beta's seeds in one process (``train.num_seeds``) into the same directories, for
@@ -15,13 +16,19 @@
 2. **Analysis**, from the runs' files only (``--analyse-only`` redoes just this): ``table1.md``,
    ``table2.md``, ``table3.md``, ``fig2.png`` (mean ± std curves), ``fig3.png`` / ``fig4.png`` (heatmaps
    early / middle / late, Crossing Corridor / Bottleneck), ``results.json`` (marl-eval's raw-data
-   layout), ``<scenario>.gif`` (a greedy episode of trained DAMAC) and ``reproduction.md`` (the
-   command, the scale and the wall time).
+   layout), ``verdicts.md`` (each claim of the paper decided per scenario and schedule,
+   :mod:`torchrl_damac.analysis.verdicts`), ``<scenario>.gif`` (a greedy episode of trained DAMAC) and
+   ``reproduction.md`` (the command, the scale and the wall time).
 
 Scales (``SCALES`` below says exactly what each runs):
 
 * ``smoke``: tiny runs of every method, for CI (minutes);
 * ``small``: sized for about four hours on a 2-core machine;
+* ``verdict``: what decides the paper's claims on Bottleneck: every method at beta 0 and 1 (the baselines'
+  "+ lambda" rows), 5 seeds (10 for DAMAC's beta 0 / 1, the lambda headline), under the paper's preset
+  and under the tuned off-policy schedule (:data:`TUNED`); runs in parts over several sittings;
+* ``corridor_probe``: one seed each of MAPPO and DAMAC with the entropy bonus, with and without lambda,
+  3000 episodes on Crossing Corridor: the budget at which some method learns there;
 * ``paper``: the paper's protocol, 10k episodes and 6 seeds (section V), for a cluster.
 """
 from __future__ import annotations
@@ -44,6 +51,12 @@ BASELINES = ("maac", "coma", "maddpg", "mappo")
 METHOD_ORDER = ("DAMAC", "DAMAC (beta=0)", "DAMAC (entropy 0.01)", "DAMAC (beta=0, entropy 0.01)",
                 "MAAC", "COMA", "MADDPG", "MAPPO")
 SCENARIOS = ("crossing_corridor", "bottleneck")
+#: the tuned off-policy schedule, shared by DAMAC, MAAC and MADDPG (the paper tuned each baseline and ended
+#: with DAMAC's settings): the paper's preset with these changes, chosen by the decisive experiments
+#: (benchmarks/decisive_experiments.sh; benchmarks/RESULTS.md, "What limits the off-policy family").
+#: COMA and MAPPO keep their own papers' schedules.
+TUNED = ("algo.tau=0.005",)
+TUNED_METHODS = ("damac", "damac_ent", "maac", "maddpg")
 
 
 @dataclass(frozen=True)
@@ -58,6 +71,11 @@ class Scale:
         max_steps: episode length per scenario (None: the scenario's own, 400 and 200).
         overrides: Hydra overrides of every run (the experiment preset, budgets).
         long_episodes: Table II's training episodes.
+        baseline_betas: the baselines' betas (0: the bare baseline; 1: its "+ lambda" row).
+        seeds_by_method: ``{(scenario, method): seeds}``, where a method runs other seeds than its scenario's.
+        methods: the ``conf/method`` names the scale runs (None: all).
+        tuned: overrides of a second schedule for :data:`TUNED_METHODS` (``runs/tuned``), or None.
+        long_table: whether Table II (Crossing Corridor with longer episodes) runs.
     """
 
     seeds: tuple[int, ...]
@@ -69,8 +87,15 @@ class Scale:
     overrides: tuple[str, ...] = ()
     seeds_by_scenario: dict = field(default_factory=dict)
     bootstrap_reps: int = 2000  # rliable's resamples per interval (each costs scipy's Mann-Whitney U for P(X > Y))
+    baseline_betas: tuple[float, ...] = (0.0,)
+    seeds_by_method: dict = field(default_factory=dict)
+    methods: tuple[str, ...] | None = None
+    tuned: tuple[str, ...] | None = None
+    long_table: bool = True
 
-    def seeds_of(self, scenario: str) -> tuple[int, ...]:
+    def seeds_of(self, scenario: str, method: str | None = None) -> tuple[int, ...]:
+        if method is not None and (scenario, method) in self.seeds_by_method:
+            return tuple(self.seeds_by_method[(scenario, method)])
         return tuple(self.seeds_by_scenario.get(scenario, self.seeds))
 
 
@@ -91,6 +116,23 @@ SCALES = {
         seeds=(0, 1, 2), episodes={"crossing_corridor": 100, "bottleneck": 1000}, betas=(0.0, 1.0, 2.0),
         long_steps=500, long_episodes=100, seeds_by_scenario={"crossing_corridor": (0, 1)},
         overrides=("experiment=paper", "train.eval_every=40", "train.checkpoint_every=100", *_QUIET)),
+    # Bottleneck, 1000 episodes (MAPPO, the best method at the small scale, plateaus by then: greedy success
+    # 0.96 at 1000 episodes, benchmarks/results/mappo_value): 80 runs under the paper's preset and 60 under
+    # the tuned schedule. Measured cost per seed at 1000 episodes, two runs at a time on the 2-core machine:
+    # about 15-35 min for the off-policy methods, 6 for COMA, 3 for MAPPO; about 10 h a schedule with
+    # --side-by-side (run it again to go on: finished runs are skipped)
+    "verdict": Scale(
+        seeds=(0, 1, 2, 3, 4), episodes={"bottleneck": 1000}, betas=(0.0, 1.0), baseline_betas=(0.0, 1.0),
+        long_steps=0, long_episodes=0, long_table=False,
+        seeds_by_method={("bottleneck", m): tuple(range(10)) for m in DAMAC_METHODS}, tuned=TUNED,
+        overrides=("experiment=paper", "train.eval_every=40", "train.checkpoint_every=100", *_QUIET)),
+    # Crossing Corridor: where does some method reach greedy success >= 0.5? MAPPO took 255 s for 1000
+    # episodes of seed 0 there (success 0.46 at 1000); DAMAC's Crossing Corridor episodes cost several times
+    # Bottleneck ones
+    "corridor_probe": Scale(
+        seeds=(0,), episodes={"crossing_corridor": 3000}, betas=(0.0, 1.0), baseline_betas=(0.0, 1.0),
+        long_steps=0, long_episodes=0, long_table=False, methods=("damac_ent", "mappo"),
+        overrides=("experiment=paper", "train.eval_every=100", "train.checkpoint_every=200", *_QUIET)),
     # section V: 10k episodes, 6 seeds, beta 0..6, Table II at 500 steps
     "paper": Scale(
         seeds=(0, 1, 2, 3, 4, 5), episodes={"crossing_corridor": 10_000, "bottleneck": 10_000},
@@ -105,14 +147,18 @@ _GROUP_SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}"
 
 def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_side: bool = False) -> list[list[str]]:
     """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
-    baselines; then Table II. ``methods`` keeps only those ``conf/method`` names. ``side_by_side``: the
-    runs of every method whose algorithm has replicas train their seeds in one process each
-    (``train.num_seeds``; the seeds must be consecutive), in the same run directories as one process per
-    seed would write; the others stay one process per seed."""
+    baselines over ``scale.baseline_betas``; then Table II; then, with ``scale.tuned``, the off-policy
+    methods again under the tuned schedule (``runs/tuned``). ``methods`` keeps only those ``conf/method``
+    names (within the scale's own). ``side_by_side``: the runs of every method whose algorithm has replicas
+    train their seeds in one process each (``train.num_seeds``; the seeds must be consecutive), in the same
+    run directories as one process per seed would write; the others stay one process per seed."""
     from torchrl_damac.algorithms import ALGORITHMS
     from torchrl_damac.train.app import method_algorithm
 
-    keep = lambda names: [m for m in names if methods is None or m in methods]  # noqa: E731
+    def keep(names):
+        return [m for m in names if (methods is None or m in methods)
+                and (scale.methods is None or m in scale.methods)]
+
     commands = []
 
     def command(group, names, scenario, episodes, extra, layout):
@@ -121,29 +167,44 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_s
                          *scale.overrides, *extra])
 
     def add(group: str, names, scenario, episodes, extra):
-        seeds = scale.seeds_of(scenario)
-        together = []
-        if side_by_side and len(seeds) > 1:
-            together = [m for m in names if ALGORITHMS[method_algorithm(m)].supports_replicas]
-            if together and list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
-                raise SystemExit(f"reproduce: --side-by-side needs consecutive seeds, got {list(seeds)}")
-        if together:
-            command(group, together, scenario, episodes, extra,
-                    [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"])
-        apart = [m for m in names if m not in together]
-        if apart:
-            command(group, apart, scenario, episodes, extra, [_SUBDIR, "seed=" + ",".join(map(str, seeds))])
+        by_seeds: dict[tuple[int, ...], list[str]] = {}
+        for name in names:  # methods with the same seeds share a multirun
+            by_seeds.setdefault(scale.seeds_of(scenario, name), []).append(name)
+        for seeds, same in by_seeds.items():
+            together = []
+            if side_by_side and len(seeds) > 1:
+                together = [m for m in same if ALGORITHMS[method_algorithm(m)].supports_replicas]
+                if together and list(seeds) != list(range(seeds[0], seeds[0] + len(seeds))):
+                    raise SystemExit(f"reproduce: --side-by-side needs consecutive seeds, got {list(seeds)}")
+            if together:
+                command(group, together, scenario, episodes, extra,
+                        [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"])
+            apart = [m for m in same if m not in together]
+            if apart:
+                command(group, apart, scenario, episodes, extra, [_SUBDIR, "seed=" + ",".join(map(str, seeds))])
 
-    for scenario in scenarios:
+    def betas(values):
+        return "algo.beta=" + ",".join(f"{b:g}" for b in values)
+
+    def main_group(group: str, scenario: str, names, extra=()):
         steps = scale.max_steps.get(scenario)
         length = [f"env.max_steps={steps}"] if steps else []
-        add("main", keep(DAMAC_METHODS), scenario, scale.episodes[scenario],
-            ["algo.beta=" + ",".join(f"{b:g}" for b in scale.betas), *length])
-        add("main", keep(BASELINES), scenario, scale.episodes[scenario], length)
-    if "crossing_corridor" in scenarios:
+        add(group, keep([m for m in DAMAC_METHODS if m in names]), scenario, scale.episodes[scenario],
+            [betas(scale.betas), *length, *extra])
+        baseline_betas = [betas(scale.baseline_betas)] if scale.baseline_betas != (0.0,) else []
+        add(group, keep([m for m in BASELINES if m in names]), scenario, scale.episodes[scenario],
+            [*baseline_betas, *length, *extra])
+
+    scenarios = [s for s in scenarios if s in scale.episodes]
+    for scenario in scenarios:
+        main_group("main", scenario, DAMAC_METHODS + BASELINES)
+    if "crossing_corridor" in scenarios and scale.long_table:
         long = [f"env.max_steps={scale.long_steps}"]
         add("long", keep(DAMAC_METHODS), "crossing_corridor", scale.long_episodes, ["algo.beta=0,1", *long])
         add("long", keep(BASELINES), "crossing_corridor", scale.long_episodes, long)
+    if scale.tuned:
+        for scenario in scenarios:
+            main_group("tuned", scenario, TUNED_METHODS, scale.tuned)
     return commands
 
 
@@ -183,13 +244,18 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
                                                      table1_markdown, table3_markdown)
     from torchrl_damac.analysis.runs import find_runs
 
-    main_runs = find_runs(out / "runs" / "main") if (out / "runs" / "main").exists() else []
-    long_runs = find_runs(out / "runs" / "long") if (out / "runs" / "long").exists() else []
+    from torchrl_damac.analysis.verdicts import decide, verdict_markdown
+
+    def runs_of(group: str):
+        return find_runs(out / "runs" / group) if (out / "runs" / group).exists() else []
+
+    main_runs, long_runs, tuned_runs = runs_of("main"), runs_of("long"), runs_of("tuned")
     if not main_runs:
         raise SystemExit(f"reproduce: no runs under {out / 'runs' / 'main'}; run without --analyse-only first")
-    unfinished = [r for r in main_runs + long_runs if not r.finished]
+    every = main_runs + long_runs + tuned_runs
+    unfinished = [r for r in every if not r.finished]
     if unfinished:
-        print(f"reproduce: {len(unfinished)} of {len(main_runs) + len(long_runs)} runs are unfinished and enter the "
+        print(f"reproduce: {len(unfinished)} of {len(every)} runs are unfinished and enter the "
               "tables as they stand (run the command again to finish them)", flush=True)
     table1_runs = [r for r in main_runs if r.algorithm != "damac" or r.beta in (0.0, 1.0)]
     written = []
@@ -206,6 +272,16 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
                                                    "Table III: the effect of beta on DAMAC", PAPER_TABLE3,
                                                    reps=reps))
     written.append(out / "table3.md")
+    schedules = {"the paper's preset": main_runs}
+    if tuned_runs:  # COMA and MAPPO keep their own schedules: their preset runs stand in the tuned comparison
+        tuned = f"the tuned schedule ({' '.join(TUNED)})"
+        tuned_algorithms = {r.algorithm for r in tuned_runs}
+        schedules[tuned] = tuned_runs + [r for r in main_runs if r.algorithm not in tuned_algorithms]
+        (out / "table1_tuned.md").write_text(table1_markdown(schedules[tuned], f"Table I under {tuned}",
+                                                             PAPER_TABLE1, METHOD_ORDER, reps=reps))
+        written.append(out / "table1_tuned.md")
+    (out / "verdicts.md").write_text(verdict_markdown(decide(schedules, reps=reps), "Verdicts: the paper's claims"))
+    written.append(out / "verdicts.md")
     with warnings.catch_warnings(record=True) as left_out:
         warnings.simplefilter("always", MarlEvalWarning)
         written.append(write_marl_eval(main_runs + long_runs, out / "results.json", per_task=True))

@@ -51,8 +51,11 @@ def test_a_restarted_sweep_recomputes_nothing_that_finished(tmp_path):
 def test_smoke_scale_writes_every_table_and_figure(tmp_path):
     reproduce.main(["--scale", "smoke", "--out", str(tmp_path)])
     for name in ("table1.md", "table2.md", "table3.md", "fig2.png", "fig3.png", "fig4.png", "results.json",
-                 "bottleneck.gif", "crossing_corridor.gif", "reproduction.md"):
+                 "bottleneck.gif", "crossing_corridor.gif", "reproduction.md", "verdicts.md"):
         assert (tmp_path / name).stat().st_size > 0, name
+    verdicts = (tmp_path / "verdicts.md").read_text()
+    assert "## bottleneck, the paper's preset" in verdicts and "## crossing_corridor, the paper's preset" in verdicts
+    assert "| DAMAC over the baselines | DAMAC | MAAC | highest greedy return | 2 vs 2 |" in verdicts
 
     def rows(text, method):
         return sum(line.startswith(f"| {method} | 2 |") for line in text.splitlines())
@@ -154,3 +157,48 @@ def test_it_runs_as_a_script_and_as_a_module_alike(tmp_path):
                             capture_output=True, text=True, timeout=300)
     assert script.returncode == 0 and module.returncode == 0, script.stderr[-2000:] + module.stderr[-2000:]
     assert script.stdout == module.stdout and "torchrl_damac.train" in script.stdout
+
+
+def test_the_verdict_scale_runs_the_claims_seeds_and_the_tuned_schedule(capsys):
+    import shlex
+
+    reproduce.main(["--scale", "verdict", "--dry-run", "--side-by-side"])
+    commands = [dict(w.split("=", 1) for w in shlex.split(line)[4:] if "=" in w)
+                for line in capsys.readouterr().out.splitlines()]
+    by_methods = {(c["hydra.sweep.dir"].rsplit("/", 1)[1], c["method"]): c for c in commands}
+    assert sorted(by_methods) == [("main", "damac,damac_ent"), ("main", "maac,coma,maddpg"), ("main", "mappo"),
+                                  ("tuned", "damac,damac_ent"), ("tuned", "maac,maddpg")]
+    for (group, methods), c in by_methods.items():
+        assert c["env"] == "bottleneck" and c["algo.beta"] == "0,1" and c["train.episodes"] == "1000"
+        assert c["experiment"] == "paper"
+        # the lambda headline: 10 seeds of DAMAC's beta 0 and 1; 5 of every other method
+        seeds = c.get("train.num_seeds") or str(len(c["seed"].split(",")))
+        assert seeds == ("10" if methods.startswith("damac") else "5"), (group, methods)
+        assert c.get("algo.tau") == ("0.005" if group == "tuned" else None)
+
+
+def _fake_run(root: Path, algo: str, beta: float, seed: int, returns):
+    from omegaconf import OmegaConf
+
+    root.mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"algo": {"name": algo, "beta": beta, "entropy_coeff": 0.0}, "seed": seed,
+                                     "env": {"name": "bottleneck"}, "train": {"episodes": 40 * (len(returns) - 1)}}),
+                   root / "config.yaml")
+    rows = ["episode,env_steps,updates,return,return_std,success,collisions,lambda"]
+    rows += [f"{40 * k},{8000 * k},0,{r},0,{min(1.0, r / 100)},0," for k, r in enumerate(returns)]
+    (root / "eval.csv").write_text("\n".join(rows) + "\n")
+
+
+def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(tmp_path):
+    for seed in range(5):
+        for group, level in (("main", 10.0), ("tuned", 90.0)):
+            _fake_run(tmp_path / "runs" / group / f"damac{seed}", "damac", 1.0, seed, [0.0, level + seed, level + seed])
+        _fake_run(tmp_path / "runs" / "main" / f"coma{seed}", "coma", 0.0, seed, [0.0, 50.0 + seed, 50.0 + seed])
+    written = reproduce.analyse(tmp_path, reps=100)
+    assert tmp_path / "verdicts.md" in written and tmp_path / "table1_tuned.md" in written
+    verdicts = (tmp_path / "verdicts.md").read_text()
+    preset, tuned = verdicts.split("## bottleneck, the tuned schedule (algo.tau=0.005)")
+    row = "| DAMAC over the baselines | DAMAC | COMA | highest greedy return | 5 vs 5 |"
+    assert row in preset and row in tuned  # the preset's COMA runs stand in the tuned comparison
+    assert preset.split(row)[1].splitlines()[0].endswith("| does not hold |")
+    assert tuned.split(row)[1].splitlines()[0].endswith("| holds |")
