@@ -12,14 +12,20 @@ from __future__ import annotations
 import csv
 import gzip
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ALGORITHM_TITLES", "Run", "method_label", "read_run", "find_runs"]
+__all__ = ["algorithm_titles", "Run", "method_label", "read_run", "find_runs"]
 
-#: the tables' names of the algorithms (``algo.name`` -> title)
-ALGORITHM_TITLES = {"damac": "DAMAC", "maac": "MAAC", "coma": "COMA", "maddpg": "MADDPG", "mappo": "MAPPO"}
+@lru_cache(maxsize=1)
+def algorithm_titles() -> dict[str, str]:
+    """The tables' names of the algorithms, ``{algo.name: title}``, as the algorithms give them
+    (:attr:`~torchrl_damac.algorithms.base.Algorithm.title`)."""
+    from torchrl_damac.algorithms import ALGORITHMS  # torch and TorchRL: only once a label is asked for
+
+    return {name: cls.title for name, cls in ALGORITHMS.items()}
 
 
 def _number(value: float) -> str:
@@ -35,7 +41,7 @@ def method_label(algo: dict) -> str:
     A baseline at its own beta = 0 is its bare name (``MAAC``); with lambda it is ``MAAC (+lambda, beta=1)``.
     """
     name = algo["name"]
-    title = ALGORITHM_TITLES.get(name, name.upper())
+    title = algorithm_titles().get(name, name.upper())
     beta = float(algo.get("beta", 0.0))
     parts = []
     if name == "damac":
