@@ -16,7 +16,8 @@ Measures, in one run and on one thread:
   collector would; the ``env.step`` loop is a detour from it, undone with ``env.set_state`` after
   each repeat (outside the timing);
 
-* mpe2 ``simple_spread`` (v4, or v3 before mpe2 1.2) ``parallel_env`` with N=3 and N=6 (one Python env, so B=1 only);
+* mpe2 ``simple_spread`` (v4, or v3 before mpe2 1.2) ``parallel_env`` with N=3 and N=6 (one Python env,
+  so B=1 only);
 * VMAS (optional: skipped with a message when ``import vmas`` fails) on a scenario of the Crossing
   Corridor's geometry written in :mod:`benchmarks._vmas_peer`, through its ``env.step(actions)``
   with MPE's five discrete actions; a B whose ``--repeats`` loops would exceed ``--peer-budget``
@@ -101,7 +102,8 @@ def bench_ours(scenario: str, batch: int, compiled: bool, steps: int, repeats: i
     env = make_env(scenario, num_envs=batch, seed=seed, compile_step=compiled, device=device)
     n = env.n_agents
     generator = torch.Generator().manual_seed(seed)
-    actions = torch.randint(N_ACTIONS, (max(steps, WARMUP_STEPS), batch, n), generator=generator).to(device)  # [T, B, n]
+    actions = torch.randint(N_ACTIONS, (max(steps, WARMUP_STEPS), batch, n),
+                            generator=generator).to(device)  # [T, B, n]
     td = env.reset()
     x, y, vx, vy, gx, gy = env.state.unbind(0)  # planes [n, B]
     start = time.perf_counter()
@@ -309,7 +311,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help="seconds one peer measurement may take; longer ones are shortened, or skipped "
                              f"below {MIN_PEER_STEPS} steps")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--device", default="cpu", help="where our envs run (the VMAS and mpe2 peers stay on the CPU)")
+    parser.add_argument("--device", default="cpu",
+                        help="where our envs run (the VMAS and mpe2 peers stay on the CPU)")
     parser.add_argument("--quick", action="store_true",
                         help="smoke test: B=8, 20 steps, 1 repeat (overrides those options)")
     parser.add_argument("--out", default=None, help="also write the markdown report to this file")

@@ -2,11 +2,12 @@
 
     python benchmarks/keep_runs.py SWEEP_DIR DEST_DIR
 
-For every run directory under ``SWEEP_DIR`` that holds ``finished.json`` (a run that trained all its episodes),
-copy ``finished.json``, ``eval.csv``, ``config.yaml`` and ``train.csv`` compressed as ``train.csv.gz`` to the
-same relative path under ``DEST_DIR``; nothing else (no ``.hydra/``, logs, checkpoints, trajectories or
-figures). A run already kept with the same ``finished.json`` is left as it is; ``commands.txt`` (the sweep's
-exact commands, as ``benchmarks/decisive_experiments.sh`` writes it) is copied too.
+For every run directory under ``SWEEP_DIR`` that holds ``finished.json`` (a run that trained all its
+episodes), copy ``finished.json``, ``eval.csv``, ``config.yaml`` and ``train.csv`` compressed as
+``train.csv.gz`` to the same relative path under ``DEST_DIR``; nothing else (no ``.hydra/``, logs,
+checkpoints, trajectories or figures). A run already kept with the same ``finished.json`` is left as it
+is; ``commands.txt`` (the sweep's exact commands, as ``benchmarks/decisive_experiments.sh`` writes it) is
+copied too.
 """
 from __future__ import annotations
 
@@ -24,14 +25,16 @@ def keep_runs(source: Path, dest: Path) -> list[Path]:
     for marker in sorted(source.rglob("finished.json")):
         run = marker.parent
         target = dest / run.relative_to(source)
-        if (target / "finished.json").exists() and (target / "finished.json").read_bytes() == marker.read_bytes():
+        if ((target / "finished.json").exists()
+                and (target / "finished.json").read_bytes() == marker.read_bytes()):
             continue
         target.mkdir(parents=True, exist_ok=True)
         for name in KEPT:
             if (run / name).exists():
                 shutil.copyfile(run / name, target / name)
         if (run / "train.csv").exists():
-            with (run / "train.csv").open("rb") as f, gzip.GzipFile(target / "train.csv.gz", "wb", mtime=0) as g:
+            with (run / "train.csv").open("rb") as f, \
+                    gzip.GzipFile(target / "train.csv.gz", "wb", mtime=0) as g:
                 shutil.copyfileobj(f, g)
         copied.append(target)
     if (source / "commands.txt").exists():

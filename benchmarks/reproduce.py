@@ -1,6 +1,8 @@
-"""Reproduce the paper's Tables I-III and Figures 2-4 (Saeed, Cullen, Erfani, Alpcan, IJCNN 2021) by one command.
+"""Reproduce the paper's Tables I-III and Figures 2-4 (Saeed, Cullen, Erfani, Alpcan, IJCNN 2021) by
+one command.
 
-    python benchmarks/reproduce.py --scale smoke|small|paper --out DIR [--launcher joblib] [--jobs 2] [--side-by-side]
+    python benchmarks/reproduce.py --scale smoke|small|paper --out DIR [--launcher joblib] [--jobs 2]
+                                   [--side-by-side]
 
 1. **Runs**, through Hydra multirun of ``damac-train`` with ``resume=auto``: a restart skips every
    finished run and resumes every unfinished one from its checkpoint, so a scale can be carried over
@@ -86,7 +88,8 @@ class Scale:
     max_steps: dict = field(default_factory=dict)
     overrides: tuple[str, ...] = ()
     seeds_by_scenario: dict = field(default_factory=dict)
-    bootstrap_reps: int = 2000  # rliable's resamples per interval (each costs scipy's Mann-Whitney U for P(X > Y))
+    # rliable's resamples per interval (each costs scipy's Mann-Whitney U for P(X > Y))
+    bootstrap_reps: int = 2000
     baseline_betas: tuple[float, ...] = (0.0,)
     seeds_by_method: dict = field(default_factory=dict)
     methods: tuple[str, ...] | None = None
@@ -104,10 +107,12 @@ SCALES = {
     # every method, table and figure from runs of a few episodes on short episodes
     "smoke": Scale(
         seeds=(0, 1), episodes={"crossing_corridor": 4, "bottleneck": 4}, betas=(0.0, 1.0, 2.0),
-        long_steps=25, long_episodes=4, max_steps={"crossing_corridor": 20, "bottleneck": 20}, bootstrap_reps=100,
+        long_steps=25, long_episodes=4, max_steps={"crossing_corridor": 20, "bottleneck": 20},
+        bootstrap_reps=100,
         overrides=("experiment=quick", "env.num_envs=2", "train.eval_every=2", "train.eval_episodes=2",
                    "train.heatmap_episodes=2", "train.batch_size=16", "train.buffer_size=1000",
-                   "train.steps_per_update=10", "train.checkpoint_every=2", "train.figures=rollout", *_QUIET)),
+                   "train.steps_per_update=10", "train.checkpoint_every=2", "train.figures=rollout",
+                   *_QUIET)),
     # about four hours on two cores (2 runs at a time, one thread each; measured cost per run of about
     # 0.6 core-s per Bottleneck episode and 2.4 per Crossing Corridor episode, averaged over the methods):
     # Bottleneck 3 seeds x 1000 episodes with beta in {0, 1, 2} (30 runs, ~300 core-min); Crossing
@@ -141,11 +146,13 @@ SCALES = {
 }
 _METHOD_DIR = "${env.name}/${hydra:runtime.choices.method}_beta${algo.beta}"
 _SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}/seed${{seed}}"
-#: with --side-by-side: one process per method and beta, its seeds in <method dir>/seed<k>/ as train.num_seeds writes them
+#: with --side-by-side: one process per method and beta, its seeds in <method dir>/seed<k>/ as
+#: train.num_seeds writes them
 _GROUP_SUBDIR = f"hydra.sweep.subdir={_METHOD_DIR}"
 
 
-def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_side: bool = False) -> list[list[str]]:
+def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None,
+           side_by_side: bool = False) -> list[list[str]]:
     """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
     baselines over ``scale.baseline_betas``; then Table II; then, with ``scale.tuned``, the off-policy
     methods again under the tuned schedule (``runs/tuned``). ``methods`` keeps only those ``conf/method``
@@ -163,8 +170,8 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_s
 
     def command(group, names, scenario, episodes, extra, layout):
         commands.append([f"hydra.sweep.dir={out / 'runs' / group}", layout[0], "resume=auto",
-                         f"method={','.join(names)}", f"env={scenario}", *layout[1:], f"train.episodes={episodes}",
-                         *scale.overrides, *extra])
+                         f"method={','.join(names)}", f"env={scenario}", *layout[1:],
+                         f"train.episodes={episodes}", *scale.overrides, *extra])
 
     def add(group: str, names, scenario, episodes, extra):
         by_seeds: dict[tuple[int, ...], list[str]] = {}
@@ -181,7 +188,8 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None, side_by_s
                         [_GROUP_SUBDIR, f"seed={seeds[0]}", f"train.num_seeds={len(seeds)}"])
             apart = [m for m in same if m not in together]
             if apart:
-                command(group, apart, scenario, episodes, extra, [_SUBDIR, "seed=" + ",".join(map(str, seeds))])
+                command(group, apart, scenario, episodes, extra,
+                        [_SUBDIR, "seed=" + ",".join(map(str, seeds))])
 
     def betas(values):
         return "algo.beta=" + ",".join(f"{b:g}" for b in values)
@@ -251,7 +259,8 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
 
     main_runs, long_runs, tuned_runs = runs_of("main"), runs_of("long"), runs_of("tuned")
     if not main_runs:
-        raise SystemExit(f"reproduce: no runs under {out / 'runs' / 'main'}; run without --analyse-only first")
+        raise SystemExit(f"reproduce: no runs under {out / 'runs' / 'main'}; "
+                         "run without --analyse-only first")
     every = main_runs + long_runs + tuned_runs
     unfinished = [r for r in every if not r.finished]
     if unfinished:
@@ -265,8 +274,8 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
     if long_runs:
         steps = sorted({r.max_steps for r in long_runs})
         (out / "table2.md").write_text(table1_markdown(
-            long_runs, f"Table II: Crossing Corridor with {', '.join(map(str, steps))}-step episodes", PAPER_TABLE2,
-            METHOD_ORDER, reps=reps))
+            long_runs, f"Table II: Crossing Corridor with {', '.join(map(str, steps))}-step episodes",
+            PAPER_TABLE2, METHOD_ORDER, reps=reps))
         written.append(out / "table2.md")
     (out / "table3.md").write_text(table3_markdown([r for r in main_runs if r.algorithm == "damac"],
                                                    "Table III: the effect of beta on DAMAC", PAPER_TABLE3,
@@ -280,7 +289,8 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
         (out / "table1_tuned.md").write_text(table1_markdown(schedules[tuned], f"Table I under {tuned}",
                                                              PAPER_TABLE1, METHOD_ORDER, reps=reps))
         written.append(out / "table1_tuned.md")
-    (out / "verdicts.md").write_text(verdict_markdown(decide(schedules, reps=reps), "Verdicts: the paper's claims"))
+    (out / "verdicts.md").write_text(verdict_markdown(decide(schedules, reps=reps),
+                                                      "Verdicts: the paper's claims"))
     written.append(out / "verdicts.md")
     with warnings.catch_warnings(record=True) as left_out:
         warnings.simplefilter("always", MarlEvalWarning)
@@ -309,14 +319,17 @@ def _figures(runs, out: Path) -> list[Path]:
                 curves[method] = [(r.episodes, r.returns) for r in sorted(group, key=lambda r: r.seed)]
         if curves:
             panels[scenario.replace("_", " ").title()] = curves
-    written.append(plot_method_panels(panels, out / "fig2.png", "Fig. 2: greedy evaluation return, mean ± std over seeds"))
+    written.append(plot_method_panels(panels, out / "fig2.png",
+                                      "Fig. 2: greedy evaluation return, mean ± std over seeds"))
     for figure, scenario in (("fig3.png", "crossing_corridor"), ("fig4.png", "bottleneck")):
-        damac = sorted((r for r in runs if r.scenario == scenario and r.method == "DAMAC"), key=lambda r: r.seed)
+        damac = sorted((r for r in runs if r.scenario == scenario and r.method == "DAMAC"),
+                       key=lambda r: r.seed)
         stages = _heatmap_stages(damac)
         if stages:
             positions, labels = zip(*stages)
             written.append(plot_heatmaps(get_scenario(scenario), positions, labels, out / figure,
-                                         note=f"DAMAC, {len(damac)} seeds' greedy evaluation episodes together"))
+                                         note=f"DAMAC, {len(damac)} seeds' greedy evaluation episodes "
+                                              "together"))
             gif = damac[0].path / "rollout.gif"
             if gif.exists():
                 shutil.copyfile(gif, out / f"{scenario}.gif")
@@ -335,8 +348,8 @@ def _heatmap_stages(runs) -> list:
     files = [sorted((r.path / "trajectories").glob("eval_*.npy")) for r in runs]
     count = min(len(f) for f in files)
     return [(np.concatenate([np.load(f[k]) for f in files]),
-             f"{name}: after {int(files[0][k].stem.split('_')[1])} episodes") for name, k in heatmap_stages(count)
-            ] if count else []
+             f"{name}: after {int(files[0][k].stem.split('_')[1])} episodes")
+            for name, k in heatmap_stages(count)] if count else []
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -347,23 +360,29 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def main(argv=None) -> None:
-    parser = _OneLineParser(description=__doc__.splitlines()[0])
+    # the docstring's first sentence, wrapped over two lines there (argparse rewraps it anyway)
+    parser = _OneLineParser(description=" ".join(__doc__.split("\n\n")[0].split()))
     parser.add_argument("--scale", choices=sorted(SCALES), required=True)
     parser.add_argument("--out", type=Path, default=None,
                         help="where runs, tables and figures go (needed to run; --dry-run: repro_<scale>)")
     parser.add_argument("--launcher", default="joblib",
-                        help="Hydra launcher: joblib (default) | submitit_local | submitit_slurm_cpu | ray_local | ...")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel runs (joblib, ray_local)")
+                        help="Hydra launcher: joblib (default) | submitit_local | submitit_slurm_cpu | "
+                             "ray_local | ...")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="parallel runs (joblib, ray_local)")
     parser.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
     parser.add_argument("--methods", nargs="+", choices=DAMAC_METHODS + BASELINES, default=None,
                         help="only these conf/method names (default: all)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the scale's seeds")
-    parser.add_argument("--episodes", type=int, default=None, help="replace the scale's episodes (every table)")
-    parser.add_argument("--betas", type=float, nargs="+", default=None, help="replace the scale's Table III betas")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="replace the scale's episodes (every table)")
+    parser.add_argument("--betas", type=float, nargs="+", default=None,
+                        help="replace the scale's Table III betas")
     parser.add_argument("--side-by-side", action="store_true",
                         help="train each method and beta's seeds in one process (train.num_seeds), "
                              "for every method but MAPPO")
-    parser.add_argument("--analyse-only", action="store_true", help="only the tables and figures, from DIR/runs")
+    parser.add_argument("--analyse-only", action="store_true",
+                        help="only the tables and figures, from DIR/runs")
     parser.add_argument("--dry-run", action="store_true", help="print the multirun commands and stop")
     args = parser.parse_args(argv)
     scale = SCALES[args.scale]
@@ -372,7 +391,8 @@ def main(argv=None) -> None:
     if args.betas:
         scale = replace(scale, betas=tuple(args.betas))
     if args.episodes:
-        scale = replace(scale, episodes={k: args.episodes for k in scale.episodes}, long_episodes=args.episodes)
+        scale = replace(scale, episodes={k: args.episodes for k in scale.episodes},
+                        long_episodes=args.episodes)
     if args.out is None and not args.dry_run:
         parser.error(f"--out DIR is needed: where the runs, tables and figures go, e.g. --out "
                      f"repro_{args.scale}")
@@ -394,7 +414,8 @@ def main(argv=None) -> None:
 
 
 def _write_record(out: Path, argv, scale: Scale, args, run_seconds: float, commands) -> None:
-    """``reproduction.md``: the command, the scale, this sitting's wall time, the commit; appended per sitting."""
+    """``reproduction.md``: the command, the scale, this sitting's wall time, the commit; appended per
+    sitting."""
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                                 cwd=Path(__file__).parent).stdout.strip() or "unknown"
@@ -402,9 +423,12 @@ def _write_record(out: Path, argv, scale: Scale, args, run_seconds: float, comma
         commit = "unknown"
     record = out / "reproduction.md"
     if not record.exists():
-        record.write_text(f"# Reproduction at scale {args.scale}\n\nScale: `{json.dumps(scale.__dict__, default=list)}`\n\n"
-                          "Multirun commands:\n\n" + "".join(f"    damac-train -m {shlex.join(c)}\n" for c in commands)
-                          + "\nSittings (each one a run of the command below; finished runs are skipped):\n\n")
+        record.write_text(f"# Reproduction at scale {args.scale}\n\n"
+                          f"Scale: `{json.dumps(scale.__dict__, default=list)}`\n\n"
+                          "Multirun commands:\n\n"
+                          + "".join(f"    damac-train -m {shlex.join(c)}\n" for c in commands)
+                          + "\nSittings (each one a run of the command below; finished runs are "
+                            "skipped):\n\n")
     with record.open("a") as f:
         what = "analysis only" if args.analyse_only else f"runs {run_seconds / 60:.1f} min wall"
         f.write(f"- `python benchmarks/reproduce.py {shlex.join(argv)}` at commit {commit}, "

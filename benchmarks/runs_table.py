@@ -67,7 +67,8 @@ def table(roots, by_updates: bool = False) -> str:
             hit = np.nonzero(e["success"] >= 0.5)[0]
             reached.append(float(e["episode"][hit[0]]) if len(hit) else None)
         row = [g, str(len(es)), f"{int(es[0]['episode'][-1])}", _fmt([e["updates"][-1] for e in es], 0),
-               f"{np.mean(finals_s):.2f} ({_fmt(finals_s)})", f"{np.mean(finals_r):.0f} ({_fmt(finals_r, 0)})",
+               f"{np.mean(finals_s):.2f} ({_fmt(finals_s)})",
+               f"{np.mean(finals_r):.0f} ({_fmt(finals_r, 0)})",
                f"{np.mean(best):.0f} ({_fmt(best, 0)})", _fmt(reached, 0)]
         if by_updates:
             at = [e["return"][np.nonzero(e["updates"] <= equal_updates)[0][-1]] for e in es]

@@ -252,12 +252,14 @@ def algorithm_update(name: str, n_agents: int, obs_dim: int, batch_size: int, de
 
         def coma_step():
             q_loss, _ = loss.qvalue_loss(flat)
-            algo._step("critic", q_loss, loss.qvalue_network_params.values(True, True), algo.critic_max_grad_norm)
+            algo._step("critic", q_loss, loss.qvalue_network_params.values(True, True),
+                       algo.critic_max_grad_norm)
             a_loss, _ = loss.actor_loss(flat)
             algo._step("actor", a_loss, loss.actor_network_params.values(True, True), algo.cfg.max_grad_norm)
         return coma_step
     with torch.no_grad():
-        loss.value_estimator(data, params=loss.critic_network_params, target_params=loss.target_critic_network_params)
+        loss.value_estimator(data, params=loss.critic_network_params,
+                             target_params=loss.target_critic_network_params)
     flat, params = data.reshape(-1), list(loss.parameters())
 
     def ppo_step():
@@ -304,7 +306,8 @@ def maac_reference_at(maac_dir: str, n: int, obs_dim: int, seconds: float, batch
             "--batch-size", batch_size, "--seconds", seconds] + (["--gemms"] if gemms else [])
     result = json.loads(run_module(f"{__package__}.maac_reference_harness", *args).strip().splitlines()[-1])
     return {"ups": result["updates_per_s"], "flops": result["flops_per_update"],
-            "layer_gemm_ups": result.get("layer_gemms_per_s"), "layer_flops": result.get("layer_flops_per_update")}
+            "layer_gemm_ups": result.get("layer_gemms_per_s"),
+            "layer_flops": result.get("layer_flops_per_update")}
 
 
 def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
@@ -315,8 +318,8 @@ def maac_reference(maac_dir: str, seconds: float, batch_size: int) -> dict:
 def main_algorithms(args) -> None:
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     where = torch.cuda.get_device_name(args.device) if args.device.startswith("cuda") else "cpu"
-    print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, device {args.device} "
-          f"({where}), load average before: {load}\n")
+    print(f"torch {torch.__version__}, {os.cpu_count()} cores, batch {args.batch_size}, 1 thread, "
+          f"device {args.device} ({where}), load average before: {load}\n")
     out = run_module(__spec__.name, "--child-algorithms", "--seconds", args.seconds,
                      "--batch-size", args.batch_size, "--device", args.device)
     rows = json.loads(out.strip().splitlines()[-1])
@@ -324,9 +327,11 @@ def main_algorithms(args) -> None:
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     ceiling = rows[0]["ceiling"]
     if ceiling:
-        print(f"GEMM ceiling ([1024, 128] x [128, 128] loop, 1 thread, same child process): {ceiling / 1e9:.1f} GFLOP/s\n")
-    print("| algorithm | scenario | agents | updates/s | ms/update | MFLOP/update | GFLOP/s | of GEMM ceiling "
-          "| MAAC reference updates/s (same run) | reference MFLOP/update | reference GFLOP/s | ours / reference "
+        print("GEMM ceiling ([1024, 128] x [128, 128] loop, 1 thread, same child process): "
+              f"{ceiling / 1e9:.1f} GFLOP/s\n")
+    print("| algorithm | scenario | agents | updates/s | ms/update | MFLOP/update | GFLOP/s "
+          "| of GEMM ceiling | MAAC reference updates/s (same run) | reference MFLOP/update "
+          "| reference GFLOP/s | ours / reference "
           "| ours / reference at most (ours at the ceiling) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
@@ -337,8 +342,8 @@ def main_algorithms(args) -> None:
                  f"{r['flops'] / 1e6:.0f}", f"{flop_rate / 1e9:.1f}", share]
         if ref:
             bound = f"{ceiling / r['flops'] / ref['ups']:.1f}x" if ceiling else ""
-            cells += [f"{ref['ups']:.1f}", f"{ref['flops'] / 1e6:.0f}", f"{ref['flops'] * ref['ups'] / 1e9:.1f}",
-                      f"{r['ups'] / ref['ups']:.1f}x", bound]
+            cells += [f"{ref['ups']:.1f}", f"{ref['flops'] / 1e6:.0f}",
+                      f"{ref['flops'] * ref['ups'] / 1e9:.1f}", f"{r['ups'] / ref['ups']:.1f}x", bound]
         else:
             cells += [""] * 5
         print("| " + " | ".join(map(str, cells)) + " |")
@@ -354,11 +359,13 @@ def main() -> None:
                         help="tuned: torchrl_damac.runtime.tune_cpu_runtime() as the Trainer applies it; "
                              "default: torch's defaults (the peer)")
     parser.add_argument("--algorithms", action="store_true",
-                        help="one row per algorithm (3 and 6 agents, 1 thread) instead of the DAMAC roofline tables")
+                        help="one row per algorithm (3 and 6 agents, 1 thread) instead of the DAMAC roofline "
+                             "tables")
     parser.add_argument("--maac-dir", default=None,
-                        help="with --algorithms: a checkout of shariqiqbal2810/MAAC (outside this repository) "
-                             "to time in the same run")
-    parser.add_argument("--device", default="cpu", help="with --algorithms: where the networks and the batch live")
+                        help="with --algorithms: a checkout of shariqiqbal2810/MAAC (outside this "
+                             "repository) to time in the same run")
+    parser.add_argument("--device", default="cpu",
+                        help="with --algorithms: where the networks and the batch live")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--child-algorithms", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -394,8 +401,9 @@ def main() -> None:
               f"| {r['ceiling'] / 1e9:.1f} | {floor_ms:.2f} | {floor_ms * r['ups'] / 1e3:.0%} "
               f"| {r['ups'] / MAAC_REFERENCE[r['agents']]:.1f}x |")
 
-    print(f"\nMemory traffic (bytes each op reads and writes, views excluded) against the copy bandwidth of a "
-          f"{CACHE_MB} MB buffer (in cache) and a {DRAM_MB} MB one (from DRAM), same process. Roofline = sum over "
+    print(f"\nMemory traffic (bytes each op reads and writes, views excluded) against the copy bandwidth of "
+          f"a {CACHE_MB} MB buffer (in cache) and a {DRAM_MB} MB one (from DRAM), same process. "
+          "Roofline = sum over "
           "ops of max(FLOPs / ceiling, bytes / bandwidth), a lower bound on the update's time for this "
           "sequence of ops.\n")
     print("| scenario | agents | threads | runtime | MB moved/update | copy GB/s cache / DRAM "

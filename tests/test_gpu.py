@@ -26,7 +26,8 @@ def _rollout(device, steps=30):
     for t in range(steps):
         td.set(("agents", "action"), actions[t].to(device))
         td = env.step(td)
-        out.append(td.get("next").select(("agents", "observation"), ("agents", "reward"), ("agents", "lambda")).cpu())
+        out.append(td.get("next").select(("agents", "observation"), ("agents", "reward"),
+                                         ("agents", "lambda")).cpu())
         td = step_mdp(td)
     return out
 
@@ -49,7 +50,8 @@ def test_damac_loss_on_cuda_matches_the_cpu():
                       "lambda": torch.rand(B, n, 1, generator=gen)}
     batch = TensorDict({
         "agents": TensorDict({**agents(), "action": torch.randint(5, (B, n), generator=gen)}, [B, n]),
-        "next": TensorDict({"agents": TensorDict({**agents(), "reward": torch.randn(B, n, 1, generator=gen)}, [B, n]),
+        "next": TensorDict({"agents": TensorDict({**agents(), "reward": torch.randn(B, n, 1, generator=gen)},
+                                                 [B, n]),
                             "done": torch.zeros(B, 1, dtype=torch.bool),
                             "terminated": torch.zeros(B, 1, dtype=torch.bool)}, [B]),
     }, [B])
@@ -79,8 +81,9 @@ def test_a_run_on_cuda_keeps_everything_on_the_gpu(tmp_path, num_seeds):
     register_configs()
     with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
         cfg = to_run_config(compose(config_name="config", overrides=[
-            "device=cuda", "train.episodes=8", "train.eval_every=4", "train.batch_size=64", "train.buffer_size=5000",
-            "train.eval_episodes=2", "train.progress=false", "env.num_envs=4", "env.max_steps=20",
+            "device=cuda", "train.episodes=8", "train.eval_every=4", "train.batch_size=64",
+            "train.buffer_size=5000", "train.eval_episodes=2", "train.progress=false", "env.num_envs=4",
+            "env.max_steps=20",
             "train.steps_per_update=20", "logger=none", f"train.num_seeds={num_seeds}"]))
     trainer = Trainer(cfg, tmp_path)
     trainer.train()

@@ -54,9 +54,9 @@ def main(argv=None) -> None:
     from torchrl_damac.train.app import to_run_config
     from torchrl_damac.train.config import register_configs
 
-    overrides = [f"env={args.env}", "experiment=paper", f"train.episodes={args.episodes}", "train.eval_every=0",
-                 "train.checkpoint_every=0", "train.progress=false", "logger=none", f"train.threads={args.threads}",
-                 *args.overrides]
+    overrides = [f"env={args.env}", "experiment=paper", f"train.episodes={args.episodes}",
+                 "train.eval_every=0", "train.checkpoint_every=0", "train.progress=false", "logger=none",
+                 f"train.threads={args.threads}", *args.overrides]
     register_configs()
     with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
         cfg = to_run_config(compose(config_name="config", overrides=overrides))
@@ -91,7 +91,8 @@ def main(argv=None) -> None:
     episodes = trainer.counters["episodes"]
     print(f"{cfg.algo.name} on {args.env}, {episodes} episodes, {trainer.counters['updates']} updates, "
           f"{trainer.counters['env_steps']} env steps, {args.threads} thread(s), {os.cpu_count()} cores, "
-          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; overrides: {' '.join(overrides)}\n")
+          f"load average {', '.join(f'{x:.2f}' for x in os.getloadavg())}; "
+          f"overrides: {' '.join(overrides)}\n")
     print(f"total {total:.1f} s: {episodes / total:.2f} episodes/s "
           f"(excluding evaluation: {episodes / (total - phases['evaluate']):.2f})\n")
     print("| phase | seconds | share | ms per episode | calls | ms per call |")
@@ -99,7 +100,8 @@ def main(argv=None) -> None:
     for name, seconds in sorted(phases.items(), key=lambda kv: -kv[1]):
         n = calls.get(name.split(" ")[0], 0)
         per_call = f"{1e3 * seconds / n:.2f}" if n else ""
-        print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {1e3 * seconds / episodes:.1f} | {n or ''} | {per_call} |")
+        print(f"| {name} | {seconds:.2f} | {seconds / total:.0%} | {1e3 * seconds / episodes:.1f} "
+              f"| {n or ''} | {per_call} |")
 
 
 if __name__ == "__main__":

@@ -56,10 +56,12 @@ def exponent(ns, values) -> float:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agents", type=int, nargs="+", default=[3, 6, 12, 24])
-    parser.add_argument("--batches", type=int, nargs="+", default=[64, 1024], help="parallel envs for the env rows")
+    parser.add_argument("--batches", type=int, nargs="+", default=[64, 1024],
+                        help="parallel envs for the env rows")
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--algorithms", nargs="+", default=["damac", "maac"])
-    parser.add_argument("--maac-dir", default=None, help="a checkout of MAAC's reference code to time beside ours")
+    parser.add_argument("--maac-dir", default=None,
+                        help="a checkout of MAAC's reference code to time beside ours")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     tune_cpu_runtime()
@@ -79,23 +81,26 @@ def main(argv=None) -> None:
             update = algorithm_update(name, n, obs_dim, 1024)
             update()
             ups[name].append(per_second(update, args.seconds))
-    reference = [maac_reference_at(args.maac_dir, n, d, args.seconds, 1024)["ups"] for n, d in zip(args.agents, obs_dims)
-                 ] if args.maac_dir else []
+    reference = [maac_reference_at(args.maac_dir, n, d, args.seconds, 1024)["ups"]
+                 for n, d in zip(args.agents, obs_dims)] if args.maac_dir else []
     compare = bool(reference) and "maac" in ups
-    header = " | ".join([f"env steps/s (B={B})" for B in args.batches] + [f"{a} updates/s" for a in args.algorithms]
+    header = " | ".join([f"env steps/s (B={B})" for B in args.batches]
+                        + [f"{a} updates/s" for a in args.algorithms]
                         + [f"{a}: hours of updates per 10k episodes" for a in args.algorithms]
                         + (["MAAC reference updates/s", "maac / reference"] if compare else []))
     print(f"| agents | obs dim | {header} |")
     print("|---|---|" + "---|" * (len(args.batches) + 2 * len(args.algorithms) + 2 * compare))
     for k, n in enumerate(args.agents):
-        cells = [f"{env_rates[B][k]:,.0f}" for B in args.batches] + [f"{ups[a][k]:.1f}" for a in args.algorithms]
+        cells = ([f"{env_rates[B][k]:,.0f}" for B in args.batches]
+                 + [f"{ups[a][k]:.1f}" for a in args.algorithms])
         cells += [f"{PAPER_UPDATES_10K / ups[a][k] / 3600:.1f}" for a in args.algorithms]
         if compare:
             cells += [f"{reference[k]:.2f}", f"{ups['maac'][k] / reference[k]:.1f}x"]
         print(f"| {n} | {obs_dims[k]} | " + " | ".join(cells) + " |")
     print()
     for B in args.batches:
-        print(f"env: time per env step grows as n^{exponent(args.agents, [1 / r for r in env_rates[B]]):.2f} (B={B})")
+        print(f"env: time per env step grows as n^{exponent(args.agents, [1 / r for r in env_rates[B]]):.2f} "
+              f"(B={B})")
     for a in args.algorithms:
         print(f"{a}: time per update grows as n^{exponent(args.agents, [1 / r for r in ups[a]]):.2f}")
 

@@ -66,10 +66,12 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     B = args.num_envs
-    print(f"# lambda cost: B = {B}, {args.threads} thread(s), device {args.device}, torch {torch.__version__}, "
-          f"{platform.processor() or platform.machine()}; best of {args.repeats} x {args.steps} steps (shared machine: "
+    print(f"# lambda cost: B = {B}, {args.threads} thread(s), device {args.device}, "
+          f"torch {torch.__version__}, {platform.processor() or platform.machine()}; "
+          f"best of {args.repeats} x {args.steps} steps (shared machine: "
           f"the best repeat is the least disturbed)\n")
-    print("| scenario | env step (ms) | + AStarLambda (ms) | share of step | lookup only (ms) | lookup share |")
+    print("| scenario | env step (ms) | + AStarLambda (ms) | share of step | lookup only (ms) "
+          "| lookup share |")
     print("|---|---:|---:|---:|---:|---:|")
     for name in SCENARIOS:
         base = make_env(name, num_envs=B, device=args.device, seed=0)

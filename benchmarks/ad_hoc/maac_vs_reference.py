@@ -58,7 +58,8 @@ def ours_child(n_agents: int, seconds: float, batch_size: int, gemms: bool) -> N
     result = {"ups": per_second(update, seconds)}
     if gemms:
         layers = [p for p in record_products(update) if is_layer_product(p)]
-        result.update(layer_gemm_ups=replay_rate(layers, seconds), layer_flops=sum(map(product_flops, layers)))
+        result.update(layer_gemm_ups=replay_rate(layers, seconds),
+                      layer_flops=sum(map(product_flops, layers)))
     print(json.dumps(result))
 
 
@@ -94,27 +95,30 @@ def main(argv=None) -> None:
         parser.error(f"--maac-dir must name a checkout of shariqiqbal2810/MAAC, got {args.maac_dir!r}")
 
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"{os.cpu_count()} cores, batch {args.batch_size}, 1 thread, {args.rounds} rounds of {args.seconds:g} s "
-          f"per side, load average before: {load}\n")
+    print(f"{os.cpu_count()} cores, batch {args.batch_size}, 1 thread, {args.rounds} rounds of "
+          f"{args.seconds:g} s per side, load average before: {load}\n")
     rows = []
     for n in args.agents:
         ours, ref = [], []
         for _ in range(args.rounds):
             ours.append(ours_at(n, args.seconds, args.batch_size, args.gemms))
-            ref.append(maac_reference_at(args.maac_dir, n, obs_dim_for(n), args.seconds, args.batch_size, args.gemms))
+            ref.append(maac_reference_at(args.maac_dir, n, obs_dim_for(n), args.seconds, args.batch_size,
+                                         args.gemms))
         rows.append((n, ours, ref))
     print(f"load average after: {', '.join(f'{x:.2f}' for x in os.getloadavg())}\n")
     print("| agents | obs dim | ours updates/s | reference updates/s | ours / reference per round |")
     print("|---|---|---|---|---|")
     for n, ours, ref in rows:
         ratios = [a["ups"] / b["ups"] for a, b in zip(ours, ref)]
-        print(f"| {n} | {obs_dim_for(n)} | {_cell([a['ups'] for a in ours])} | {_cell([b['ups'] for b in ref])} "
-              f"| {_cell(ratios, 'x')} |")
+        print(f"| {n} | {obs_dim_for(n)} | {_cell([a['ups'] for a in ours])} "
+              f"| {_cell([b['ups'] for b in ref])} | {_cell(ratios, 'x')} |")
     if not args.gemms:
         return
-    print("\nLayer GEMMs alone (each update's network-layer matrix products replayed without anything else):\n")
-    print("| agents | layer GFLOP per update: ours / reference | ours: layer GEMMs alone /s | reference: layer "
-          "GEMMs alone /s | ours: update / its GEMMs alone | reference: update / its GEMMs alone "
+    print("\nLayer GEMMs alone (each update's network-layer matrix products replayed without anything "
+          "else):\n")
+    print("| agents | layer GFLOP per update: ours / reference | ours: layer GEMMs alone /s "
+          "| reference: layer GEMMs alone /s | ours: update / its GEMMs alone "
+          "| reference: update / its GEMMs alone "
           "| reference / our layer GEMMs alone (the ceiling on ours / reference) |")
     print("|---|---|---|---|---|---|---|")
     for n, ours, ref in rows:

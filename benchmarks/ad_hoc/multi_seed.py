@@ -43,10 +43,12 @@ def _loop_seconds(train_csv: Path) -> float:
 
 
 def separate(root: Path, seeds: int, parallel: int, common: list[str]) -> tuple[float, float]:
-    """Wall seconds of ``seeds`` single-seed processes, ``parallel`` at a time; and their loops' summed seconds."""
+    """Wall seconds of ``seeds`` single-seed processes, ``parallel`` at a time; and their loops' summed
+    seconds."""
     start = time.perf_counter()
     with ThreadPoolExecutor(parallel) as pool:
-        list(pool.map(lambda k: _train(root / f"seed{k}", [*common, f"seed={k}", "train.threads=1"]), range(seeds)))
+        list(pool.map(lambda k: _train(root / f"seed{k}", [*common, f"seed={k}", "train.threads=1"]),
+                      range(seeds)))
     wall = time.perf_counter() - start
     return wall, sum(_loop_seconds(root / f"seed{k}" / "train.csv") for k in range(seeds)) / parallel
 
@@ -64,22 +66,27 @@ def main(argv=None) -> None:
     parser.add_argument("--episodes", type=int, default=48, help="training episodes per seed")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--env", default="bottleneck")
-    parser.add_argument("--parallel", type=int, default=2, help="separate processes at a time, and num_seeds' threads")
-    parser.add_argument("--method", default="damac", help="a conf/method preset (damac, damac_ent, maac, coma, maddpg)")
+    parser.add_argument("--parallel", type=int, default=2,
+                        help="separate processes at a time, and num_seeds' threads")
+    parser.add_argument("--method", default="damac",
+                        help="a conf/method preset (damac, damac_ent, maac, coma, maddpg)")
     args = parser.parse_args(argv)
-    common = [f"env={args.env}", "experiment=paper", f"method={args.method}", f"train.episodes={args.episodes}",
-              "train.eval_every=0", "train.checkpoint_every=0", "train.progress=false", "logger=none"]
+    common = [f"env={args.env}", "experiment=paper", f"method={args.method}",
+              f"train.episodes={args.episodes}", "train.eval_every=0", "train.checkpoint_every=0",
+              "train.progress=false", "logger=none"]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.repeats):
             a = separate(Path(tmp) / f"separate{k}", args.seeds, args.parallel, common)
             b = side_by_side(Path(tmp) / f"num_seeds{k}", args.seeds, args.parallel, common)
             rows.append((a, b))
-            print(f"repeat {k + 1}: separate {a[0]:.1f} s, num_seeds {b[0]:.1f} s, ratio {a[0] / b[0]:.2f}", flush=True)
+            print(f"repeat {k + 1}: separate {a[0]:.1f} s, num_seeds {b[0]:.1f} s, ratio {a[0] / b[0]:.2f}",
+                  flush=True)
     seed_episodes = args.seeds * args.episodes
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"\n{args.seeds} seeds x {args.episodes} episodes of {args.env} (paper preset, method={args.method}), {args.parallel} "
-          f"processes at a time vs one process with {args.parallel} threads; {os.cpu_count()} cores, load {load}\n")
+    print(f"\n{args.seeds} seeds x {args.episodes} episodes of {args.env} (paper preset, "
+          f"method={args.method}), {args.parallel} processes at a time vs one process with "
+          f"{args.parallel} threads; {os.cpu_count()} cores, load {load}\n")
     print("| way | wall s per repeat | median wall s | seed-episodes/s | median loop s |")
     print("|---|---|---|---|---|")
     for name, index in (("separate processes", 0), ("train.num_seeds", 1)):

@@ -78,7 +78,8 @@ def main(argv=None) -> None:
     for run in args.runs:
         missing = [name for name in ("config.yaml", "checkpoint.pt") if not (run / name).is_file()]
         if missing:
-            parser.error(f"{run} is not a finished run directory of the training app: it has no {' or '.join(missing)}")
+            parser.error(f"{run} is not a finished run directory of the training app: "
+                         f"it has no {' or '.join(missing)}")
     torch.set_num_threads(1)
     print(f"| run | episodes | entropy mean / median (uniform {math.log(5):.2f}) | p_max > 0.99 | "
           + " | ".join(f"p({a})" for a in ACTIONS) + " | final distance | at goal | against a wall "

@@ -48,8 +48,10 @@ def main(argv=None) -> None:
     register_configs()
     with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
         cfg = to_run_config(compose(config_name="config", overrides=overrides))
-    print(f"soak: {args.env}, {episodes} episodes = {episodes * steps} env steps; {' '.join(overrides)}", flush=True)
-    print("| env steps | episodes | updates | wall s | RSS MB | buffer filled MB | RSS - buffer MB | non-finite losses so far |")
+    print(f"soak: {args.env}, {episodes} episodes = {episodes * steps} env steps; {' '.join(overrides)}",
+          flush=True)
+    print("| env steps | episodes | updates | wall s | RSS MB | buffer filled MB | RSS - buffer MB "
+          "| non-finite losses so far |")
     print("|---|---|---|---|---|---|---|---|", flush=True)
     state = {"next": args.every, "bad": [], "start": time.perf_counter()}
     with tempfile.TemporaryDirectory() as run_dir:
@@ -74,7 +76,8 @@ def main(argv=None) -> None:
                     filled = per_item * len(buffer) / 2**20
                 rss = resident_mb()
                 print(f"| {counters['env_steps']} | {counters['episodes']} | {counters['updates']} | "
-                      f"{time.perf_counter() - state['start']:.0f} | {rss:.0f} | {filled:.0f} | {rss - filled:.0f} | "
+                      f"{time.perf_counter() - state['start']:.0f} | {rss:.0f} | {filled:.0f} | "
+                      f"{rss - filled:.0f} | "
                       f"{len(state['bad'])} |", flush=True)
             return rows
 

@@ -49,7 +49,8 @@ def _mlp(params: list[torch.Tensor], x: torch.Tensor) -> torch.Tensor:
 class PlainDamac:
     """The DAMAC update (eq. 2-3, Algorithm 1) in plain torch, agents batched by ``bmm``."""
 
-    def __init__(self, n: int, obs: int, actions: int = 5, hidden: int = 128, gamma: float = 0.99, tau: float = 1e-3):
+    def __init__(self, n: int, obs: int, actions: int = 5, hidden: int = 128, gamma: float = 0.99,
+                 tau: float = 1e-3):
         self.n, self.A, self.gamma, self.tau = n, actions, gamma, tau
         self.actor = _linear_stack(n, [obs, hidden, hidden, actions])
         self.critic = _linear_stack(n, [n * obs + n * actions, hidden, hidden, actions])
@@ -68,7 +69,8 @@ class PlainDamac:
         return torch.cat((joint, others), -1)
 
     def update(self, obs, action, reward, next_obs, lam, beta: float = 1.0) -> None:
-        """One update on ``obs, next_obs`` ``[n, B, o]``, ``action`` ``[n, B]``, ``reward, lam`` ``[n, B]``."""
+        """One update on ``obs, next_obs`` ``[n, B, o]``, ``action`` ``[n, B]``, ``reward, lam``
+        ``[n, B]``."""
         with torch.no_grad():
             next_pi = F.softmax(_mlp(self.target_actor, next_obs), -1)  # [n, B, A]
             next_action = torch.multinomial(next_pi.reshape(-1, self.A), 1).reshape(self.n, -1)
@@ -95,8 +97,8 @@ class PlainDamac:
 
 
 def _sample(n: int, obs: int, batch: int) -> TensorDict:
-    agents = lambda: TensorDict({"observation": torch.randn(batch, n, obs), "lambda": torch.rand(batch, n, 1)},  # noqa: E731
-                                [batch, n])
+    agents = lambda: TensorDict({"observation": torch.randn(batch, n, obs),  # noqa: E731
+                                 "lambda": torch.rand(batch, n, 1)}, [batch, n])
     current, following = agents(), agents()
     current.set("action", torch.randint(5, (batch, n)))
     following.set("reward", torch.randn(batch, n, 1))

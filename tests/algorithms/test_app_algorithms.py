@@ -18,13 +18,15 @@ TINY = ["train.episodes=8", "train.eval_every=4", "train.checkpoint_every=4", "t
         "env.max_steps=20", "train.steps_per_batch=10", "train.steps_per_update=20", "algo.hidden=16",
         "logger=none"]
 SMALL_ALGO = {"coma": ["algo.critic_minibatches=4"], "mappo": ["algo.epochs=2", "algo.minibatches=2"]}
-ARTIFACTS = ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "rollout.gif", "checkpoint.pt", "config.yaml")
+ARTIFACTS = ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "rollout.gif", "checkpoint.pt",
+             "config.yaml")
 
 
 def overrides(algo, *extra):
     return TINY + [f"algo={algo}", *SMALL_ALGO.get(algo, []), *extra]
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("env", ["bottleneck", "crossing_corridor"])
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_every_algorithm_trains_and_writes_the_same_artifacts(tmp_path, algo, env):
@@ -40,6 +42,7 @@ def test_every_algorithm_trains_and_writes_the_same_artifacts(tmp_path, algo, en
     assert set(result) >= {"return", "success", "collisions"}
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_every_algorithm_resumes_exactly(tmp_path, algo):
     run(to_run_config(compose_cfg(overrides(algo))), tmp_path / "unbroken")
@@ -48,16 +51,19 @@ def test_every_algorithm_resumes_exactly(tmp_path, algo):
     assert type(resumed.algo) is ALGORITHMS[algo].config_class
     run(resumed, tmp_path / "unused")
     for table in ("train.csv", "eval.csv"):
-        assert read_rows(tmp_path / "broken" / table) == read_rows(tmp_path / "unbroken" / table), (algo, table)
+        assert (read_rows(tmp_path / "broken" / table)
+                == read_rows(tmp_path / "unbroken" / table)), (algo, table)
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("algo", ["maddpg", "mappo"])
 def test_lambda_shaping_never_reaches_the_logged_returns(tmp_path, algo):
     """The first batch's episodes are collected before any update, so with the same seed their logged
     returns are equal at beta = 0 and beta = 1: shaping touches only what the loss learns from."""
     rows = {}
     for beta in (0, 1):
-        cfg = compose_cfg(overrides(algo, "train.episodes=4", "train.steps_per_batch=20", f"algo.beta={beta}"))
+        cfg = compose_cfg(overrides(algo, "train.episodes=4", "train.steps_per_batch=20",
+                                    f"algo.beta={beta}"))
         run(to_run_config(cfg), tmp_path / str(beta))
         rows[beta] = [r["return"] for r in read_rows(tmp_path / str(beta) / "train.csv")]
     assert rows[0] == rows[1]
@@ -100,13 +106,15 @@ DIAGNOSTICS = {
 }
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("algo", sorted(ALGORITHMS))
 def test_every_algorithm_logs_what_a_debugging_person_needs(tmp_path, algo):
     run(to_run_config(compose_cfg(overrides(algo, "train.episodes=4"))), tmp_path)
     last = read_rows(tmp_path / "train.csv")[-1]
     for column in ("q_mean", "value_mean", "target_mean", "advantage_abs", "advantage_std", "entropy"):
         if column in DIAGNOSTICS[algo]:
-            assert last[column] != "" and float(last[column]) == float(last[column]), (algo, column)  # not nan
+            # not nan
+            assert last[column] != "" and float(last[column]) == float(last[column]), (algo, column)
         else:
             assert last[column] == "", (algo, column)
     if "advantage_abs" in DIAGNOSTICS[algo]:  # the scale of A is not ~0 as its mean is

@@ -52,5 +52,6 @@ def test_maacs_shared_critic_stays_clipped_as_a_whole():
 
 
 def test_it_needs_a_network_per_agent():
-    with pytest.raises(ValueError, match="algo.clip_per_agent=true is not allowed with algo.share_params=true"):
+    with pytest.raises(ValueError,
+                       match="algo.clip_per_agent=true is not allowed with algo.share_params=true"):
         MaddpgConfig(clip_per_agent=True, share_params=True).validate()

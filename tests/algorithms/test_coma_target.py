@@ -12,7 +12,7 @@ from tensordict import TensorDict
 from torchrl_damac.algorithms import Coma, ComaConfig
 from torchrl_damac.train.checkpoints import read_checkpoint, write_checkpoint
 
-N, O, A = 3, 5, 4  # agents, observation size, actions
+N, OBS_DIM, A = 3, 5, 4  # agents, observation size, actions
 E, T = 2, 6  # whole episodes per batch, steps per episode
 K = 3  # target_update_interval
 MINIBATCHES = 2  # critic steps per update: copies fall inside updates (step 3) and at their ends (step 6)
@@ -25,7 +25,7 @@ def _config() -> ComaConfig:
 
 def _coma(seed: int) -> Coma:
     torch.manual_seed(seed)
-    return Coma(_config(), N, O, A)
+    return Coma(_config(), N, OBS_DIM, A)
 
 
 def _batch(seed: int) -> TensorDict:
@@ -36,7 +36,7 @@ def _batch(seed: int) -> TensorDict:
     done[:, -1] = True
     terminated = torch.zeros_like(done)
     terminated[1, -1] = True
-    agents = lambda **x: TensorDict({"observation": torch.randn(E, T, N, O, generator=g), **x},  # noqa: E731
+    agents = lambda **x: TensorDict({"observation": torch.randn(E, T, N, OBS_DIM, generator=g), **x},  # noqa: E731
                                     [E, T, N])
     return TensorDict({
         "agents": agents(action=torch.randint(A, (E, T, N), generator=g)),

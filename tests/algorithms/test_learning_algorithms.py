@@ -10,6 +10,8 @@ import pytest
 from torchrl_damac.algorithms import ALGORITHMS
 from torchrl_damac.train import EnvConfig, LoggerConfig, RunConfig, TrainConfig, Trainer
 
+pytestmark = pytest.mark.slow  # each baseline trains 100s of episodes (134-274 s each)
+
 # algorithm: (episodes, env overrides, algo overrides, required rise of the greedy return)
 CASES = {
     "mappo": (400, {}, {}, 4.0),  # measured: -4.3 -> 3.7 (last two), success 0.5 at the end

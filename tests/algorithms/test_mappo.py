@@ -20,7 +20,8 @@ def rollout(algo, steps=12, num_envs=3, seed=0):
 
 
 def gae_by_hand(values, next_values, rewards, done, terminated, gamma, lmbda):
-    """delta_t = r_t + gamma (1 - term_t) V(s_{t+1}) - V(s_t); A_t = delta_t + gamma lmbda (1 - done_t) A_{t+1}."""
+    """delta_t = r_t + gamma (1 - term_t) V(s_{t+1}) - V(s_t);
+    A_t = delta_t + gamma lmbda (1 - done_t) A_{t+1}."""
     E, T, n = rewards.shape
     adv = np.zeros((E, T, n))
     for e in range(E):
@@ -72,7 +73,8 @@ def test_an_update_moves_actor_and_critic():
     critic_before = [p.detach().clone() for p in algo.loss.critic_network_params.values(True, True)]
     out = algo.update(data)
     assert out["gradient_steps"] == 4 and np.isfinite(out["loss_actor"]) and np.isfinite(out["loss_qvalue"])
-    for before, params in ((actor_before, algo.loss.actor_network_params), (critic_before, algo.loss.critic_network_params)):
+    for before, params in ((actor_before, algo.loss.actor_network_params),
+                           (critic_before, algo.loss.critic_network_params)):
         assert all(not torch.equal(b, p) for b, p in zip(before, params.values(True, True)))
 
 
@@ -169,7 +171,8 @@ def test_gae_uses_each_agents_own_reward_and_value(value):
         reward = reward.mean(-1, keepdim=True).expand_as(reward)
     else:  # one value per agent: they differ (a shared value would make these equal)
         assert float((value_now[..., 1:] - value_now[..., :1]).abs().min()) > 1e-4
-    expected = torch_gae(reward, value_now, value_next, data["next", "done"], data["next", "terminated"], gamma, lmbda)
+    expected = torch_gae(reward, value_now, value_next, data["next", "done"], data["next", "terminated"],
+                         gamma, lmbda)
     algo.advantages(data)
     torch.testing.assert_close(data["advantage"].squeeze(-1), expected, atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(data["value_target"].squeeze(-1), expected + value_now, atol=1e-5, rtol=1e-5)
@@ -191,8 +194,9 @@ def test_update_reports_advantage_and_value_diagnostics(value):
     values = critic_values(algo, before)
     out = algo.update(data)
     A = before["advantage"]
-    for key, expected in (("advantage", A.mean()), ("advantage_abs", A.abs().mean()), ("advantage_std", A.std()),
-                          ("value_mean", values.mean()), ("target_mean", before["value_target"].mean())):
+    for key, expected in (("advantage", A.mean()), ("advantage_abs", A.abs().mean()),
+                          ("advantage_std", A.std()), ("value_mean", values.mean()),
+                          ("target_mean", before["value_target"].mean())):
         torch.testing.assert_close(out[key], expected, atol=1e-5, rtol=1e-5, msg=key)
     assert float(out["advantage_std"]) > 0
 

@@ -22,7 +22,8 @@ def test_q_mean_and_entropy_are_those_of_the_networks_before_the_step(tmp_path):
             q_all = loss.qvalue_network(critic_in)["agents", "action_value"]  # [B, n, A]
         q_taken = q_all.gather(-1, sample["agents", "action"].unsqueeze(-1))  # Q_i(o, u) at the buffer's u
         with loss.actor_network_params.to_module(loss.actor_network):
-            logits = loss.actor_network.module[0](sample.select(("agents", "observation")))["agents", "logits"]
+            logits = loss.actor_network.module[0](
+                sample.select(("agents", "observation")))["agents", "logits"]
         log_pi = logits.log_softmax(-1)
         entropy = -(log_pi.exp() * log_pi).sum(-1)
     out = copy.deepcopy(trainer.algorithm).update(sample)

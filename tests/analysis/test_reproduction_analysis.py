@@ -23,6 +23,7 @@ def test_method_labels_follow_the_tables(algo, expected):
 
 
 # ------------------------------------------------------------------- tables
+@pytest.mark.slow  # bootstrap statistics
 def test_table1_reads_the_paper_metrics_off_the_averaged_curve(tmp_path, write_run):
     for seed, top in enumerate((100.0, 300.0)):
         write_run(tmp_path, f"damac{seed}", [0, top, top, top, top], seed=seed, success=[0, 0.5, 1, 1, 1])

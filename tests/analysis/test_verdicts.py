@@ -30,8 +30,9 @@ def _by(results, x, y, metric):
 
 
 def test_claims_cover_the_papers_comparisons_of_the_cells_present():
-    labels = ["DAMAC", "DAMAC (beta=0)", "DAMAC (beta=2)", "DAMAC (entropy 0.01)", "DAMAC (beta=3, entropy 0.01)",
-              "MAAC", "MAAC (+lambda, beta=1)", "COMA", "MAPPO", "MAPPO (+lambda, beta=1)"]
+    labels = ["DAMAC", "DAMAC (beta=0)", "DAMAC (beta=2)", "DAMAC (entropy 0.01)",
+              "DAMAC (beta=3, entropy 0.01)", "MAAC", "MAAC (+lambda, beta=1)", "COMA", "MAPPO",
+              "MAPPO (+lambda, beta=1)"]
     claims = {(c.family, c.x, c.y, c.min_seeds) for c in paper_claims(labels)}
     assert claims == {
         ("DAMAC over the baselines", "DAMAC", "MAAC", 5), ("DAMAC over the baselines", "DAMAC", "COMA", 5),
@@ -76,7 +77,8 @@ def test_too_few_seeds_give_a_direction_only(tmp_path, write_run):
 def test_episodes_to_success_count_censored_seeds_last(tmp_path, write_run):
     reached = [0.0, 0.2, 0.6, 0.7, 0.8, 0.9]  # success >= 0.5 from the third evaluation (episode 200)
     _cell(write_run, tmp_path, "damac", 100.0, 5, success=reached)
-    _cell(write_run, tmp_path, "maac", 100.0, 5, algo="maac", beta=0.0, success=[0.0, 0.1, 0.2, 0.3, 0.4, 0.4])
+    _cell(write_run, tmp_path, "maac", 100.0, 5, algo="maac", beta=0.0,
+          success=[0.0, 0.1, 0.2, 0.3, 0.4, 0.4])
     result = _by(_results(tmp_path), "DAMAC", "MAAC", "episodes to greedy success >= 0.5")
     # every DAMAC seed at 200, every MAAC seed censored at its budget of 500: fewer episodes is better
     assert result.verdict.status == "holds" and result.verdict.direction == ">"

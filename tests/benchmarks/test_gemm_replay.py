@@ -23,7 +23,8 @@ def test_records_products_only_and_splits_layers_from_per_sample():
     names = [str(func) for func, _, _ in products]
     assert names == ["aten.addmm.default", "aten.bmm.default", "aten.bmm.default"]
     assert [gemm_replay.is_layer_product(p) for p in products] == [True, True, False]
-    assert [gemm_replay.product_flops(p) for p in products] == [2 * 32 * 8 * 4, 2 * 3 * 5 * 4 * 6, 2 * 100 * 3 * 2 * 3]
+    assert [gemm_replay.product_flops(p) for p in products] == [2 * 32 * 8 * 4, 2 * 3 * 5 * 4 * 6,
+                                                                 2 * 100 * 3 * 2 * 3]
 
 
 def test_replay_keeps_layouts_and_runs():

@@ -23,7 +23,8 @@ def _episodes(run: Path) -> int:
 
 @pytest.mark.slow
 def test_a_restarted_sweep_recomputes_nothing_that_finished(tmp_path):
-    base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "--betas", "1"]
+    base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0",
+            "--betas", "1"]
     damac = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0" / "seed0"
     maac = tmp_path / "runs" / "main" / "bottleneck" / "maac_beta0.0" / "seed0"
     reproduce.main(base + ["--methods", "damac", "maac", "--episodes", "2"])
@@ -54,7 +55,8 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
                  "bottleneck.gif", "crossing_corridor.gif", "reproduction.md", "verdicts.md"):
         assert (tmp_path / name).stat().st_size > 0, name
     verdicts = (tmp_path / "verdicts.md").read_text()
-    assert "## bottleneck, the paper's preset" in verdicts and "## crossing_corridor, the paper's preset" in verdicts
+    assert ("## bottleneck, the paper's preset" in verdicts
+            and "## crossing_corridor, the paper's preset" in verdicts)
     assert "| DAMAC over the baselines | DAMAC | MAAC | highest greedy return | 2 vs 2 |" in verdicts
 
     def rows(text, method):
@@ -74,7 +76,8 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
     table3 = (tmp_path / "table3.md").read_text()
     assert table3.count("| | beta = 0 | beta = 1 | beta = 2 |") == 4  # two variants on two scenarios
     assert table3.count("| beta = 1 > beta = 0 | 2 vs 2 |") == 4
-    if importlib.util.find_spec("marl_eval") is not None:  # without it, tests/analysis/test_marl_eval.py skips
+    # without marl_eval, tests/analysis/test_marl_eval.py skips
+    if importlib.util.find_spec("marl_eval") is not None:
         from marl_eval.utils.diagnose_data_errors import DiagnoseData
 
         checks = DiagnoseData(json.loads((tmp_path / "results.json").read_text())).check_data()
@@ -86,15 +89,16 @@ def test_smoke_scale_writes_every_table_and_figure(tmp_path):
 def test_side_by_side_trains_damacs_seeds_in_one_process_into_the_same_layout(tmp_path):
     base = ["--scale", "smoke", "--out", str(tmp_path), "--scenarios", "bottleneck", "--seeds", "0", "1",
             "--betas", "1", "--methods", "damac", "--episodes", "2"]
-    commands = reproduce.sweeps(reproduce.SCALES["smoke"], tmp_path, ("bottleneck",), ["damac", "maac", "mappo"],
-                                True)
+    commands = reproduce.sweeps(reproduce.SCALES["smoke"], tmp_path, ("bottleneck",),
+                                ["damac", "maac", "mappo"], True)
     assert "train.num_seeds=2" in commands[0] and "seed=0" in commands[0]  # DAMAC: one process, two seeds
     assert "method=maac" in commands[1] and "train.num_seeds=2" in commands[1]  # MAAC too
     assert "method=mappo" in commands[2] and "seed=0,1" in commands[2]  # MAPPO: one process per seed
     assert not any("num_seeds" in c for c in commands[2])
     reproduce.main(base + ["--side-by-side"])
     group = tmp_path / "runs" / "main" / "bottleneck" / "damac_beta1.0"
-    assert (group / "checkpoint.pt").exists() and _episodes(group / "seed0") == _episodes(group / "seed1") == 2
+    assert ((group / "checkpoint.pt").exists()
+            and _episodes(group / "seed0") == _episodes(group / "seed1") == 2)
     assert "| DAMAC | 2 |" in (tmp_path / "table1.md").read_text()
     ours = lambda: {p: p.read_bytes() for p in group.rglob("*")  # noqa: E731  (Hydra notes each invocation)
                     if p.is_file() and ".hydra" not in p.parts and p.name != "app.log"}
@@ -166,8 +170,8 @@ def test_the_verdict_scale_runs_the_claims_seeds_and_the_tuned_schedule(capsys):
     commands = [dict(w.split("=", 1) for w in shlex.split(line)[4:] if "=" in w)
                 for line in capsys.readouterr().out.splitlines()]
     by_methods = {(c["hydra.sweep.dir"].rsplit("/", 1)[1], c["method"]): c for c in commands}
-    assert sorted(by_methods) == [("main", "damac,damac_ent"), ("main", "maac,coma,maddpg"), ("main", "mappo"),
-                                  ("tuned", "damac,damac_ent"), ("tuned", "maac,maddpg")]
+    assert sorted(by_methods) == [("main", "damac,damac_ent"), ("main", "maac,coma,maddpg"),
+                                  ("main", "mappo"), ("tuned", "damac,damac_ent"), ("tuned", "maac,maddpg")]
     for (group, methods), c in by_methods.items():
         assert c["env"] == "bottleneck" and c["algo.beta"] == "0,1" and c["train.episodes"] == "1000"
         assert c["experiment"] == "paper"
@@ -181,8 +185,9 @@ def _fake_run(root: Path, algo: str, beta: float, seed: int, returns):
     from omegaconf import OmegaConf
 
     root.mkdir(parents=True)
-    OmegaConf.save(OmegaConf.create({"algo": {"name": algo, "beta": beta, "entropy_coeff": 0.0}, "seed": seed,
-                                     "env": {"name": "bottleneck"}, "train": {"episodes": 40 * (len(returns) - 1)}}),
+    OmegaConf.save(OmegaConf.create({"algo": {"name": algo, "beta": beta, "entropy_coeff": 0.0},
+                                     "seed": seed, "env": {"name": "bottleneck"},
+                                     "train": {"episodes": 40 * (len(returns) - 1)}}),
                    root / "config.yaml")
     rows = ["episode,env_steps,updates,return,return_std,success,collisions,lambda"]
     rows += [f"{40 * k},{8000 * k},0,{r},0,{min(1.0, r / 100)},0," for k, r in enumerate(returns)]
@@ -192,8 +197,10 @@ def _fake_run(root: Path, algo: str, beta: float, seed: int, returns):
 def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(tmp_path):
     for seed in range(5):
         for group, level in (("main", 10.0), ("tuned", 90.0)):
-            _fake_run(tmp_path / "runs" / group / f"damac{seed}", "damac", 1.0, seed, [0.0, level + seed, level + seed])
-        _fake_run(tmp_path / "runs" / "main" / f"coma{seed}", "coma", 0.0, seed, [0.0, 50.0 + seed, 50.0 + seed])
+            _fake_run(tmp_path / "runs" / group / f"damac{seed}", "damac", 1.0, seed,
+                      [0.0, level + seed, level + seed])
+        _fake_run(tmp_path / "runs" / "main" / f"coma{seed}", "coma", 0.0, seed,
+                  [0.0, 50.0 + seed, 50.0 + seed])
     written = reproduce.analyse(tmp_path, reps=100)
     assert tmp_path / "verdicts.md" in written and tmp_path / "table1_tuned.md" in written
     verdicts = (tmp_path / "verdicts.md").read_text()

@@ -11,17 +11,18 @@ import torch
 from torchrl_damac.modules import AttentionCritic
 from torchrl_damac.modules import attention_critic as attention_module
 
-N, O, A, H, HEADS = 4, 6, 5, 16, 4
+N, OBS_DIM, A, H, HEADS = 4, 6, 5, 16, 4
 
 
 def inputs(B=7, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g)
+    return torch.randn(B, N, OBS_DIM, generator=g), torch.randint(A, (B, N), generator=g)
 
 
 def plain_attention_critic(critic: AttentionCritic, obs, act, state_action=None):
     """MAAC's critic written out agent by agent and pair by pair with python loops and ``@``; with
-    ``state_action`` ``[B, N, O + A]`` that is the encoders' input instead of ``[obs | one_hot(act)]``."""
+    ``state_action`` ``[B, N, OBS_DIM + A]`` that is the encoders' input instead of
+    ``[obs | one_hot(act)]``."""
     leaky = torch.nn.functional.leaky_relu
     B = obs.shape[0]
     d = H // HEADS
@@ -39,7 +40,8 @@ def plain_attention_critic(critic: AttentionCritic, obs, act, state_action=None)
             q = own[i] @ critic.query.weight[rows].T  # [B, d]
             others = [j for j in range(N) if j != i]
             k = torch.stack([enc[j] @ critic.key.weight[rows].T for j in others], 1)  # [B, n-1, d]
-            v = torch.stack([leaky(enc[j] @ critic.value.weight[rows].T + critic.value.bias[rows]) for j in others], 1)
+            v = torch.stack([leaky(enc[j] @ critic.value.weight[rows].T + critic.value.bias[rows])
+                             for j in others], 1)
             lg = (k @ q.unsqueeze(-1)).squeeze(-1) / math.sqrt(d)  # [B, n-1]
             for col, j in enumerate(others):
                 logits[:, i, h, j] = lg[:, col]
@@ -60,7 +62,7 @@ def attention_path(request, monkeypatch):
 
 def test_matches_the_plain_recomputation(attention_path):
     torch.manual_seed(0)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS)
     obs, act = inputs()
     values, logits = critic(obs, act)
     assert values.shape == (7, N, A) and logits.shape == (7, N, HEADS, N)
@@ -73,7 +75,7 @@ def test_gradients_match_the_plain_recomputation(attention_path):
     """Every parameter's gradient (the critic's own backward, layout-keeping products included) equals
     autograd's through the plain loops, for a loss on both the values and the logits."""
     torch.manual_seed(6)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS)
     obs, act = inputs(B=11, seed=2)
     g = torch.Generator().manual_seed(7)
     w_values, w_logits = torch.randn(11, N, A, generator=g), torch.randn(11, N, HEADS, N, generator=g)
@@ -113,7 +115,7 @@ def test_layout_keeping_product_has_bmm_gradients(a_transposed, b_transposed, bi
 
 def test_own_action_is_not_an_input():
     torch.manual_seed(1)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS)
     obs, act = inputs()
     values, _ = critic(obs, act)
     for i in range(N):
@@ -139,7 +141,7 @@ def test_equivariant_to_permuting_agents(perm, attention_path):
     """Relabelling agents (inputs with their parameter sets) relabels the outputs; in particular an
     agent's values do not depend on the order of the others."""
     torch.manual_seed(2)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS)
     obs, act = inputs()
     perm = torch.tensor(perm)
     values, logits = critic(obs, act)
@@ -150,14 +152,14 @@ def test_equivariant_to_permuting_agents(perm, attention_path):
 
 def test_input_norm_is_batchnorm_in_train_mode(attention_path):
     torch.manual_seed(3)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS, input_norm=True)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS, input_norm=True)
     obs, act = inputs(B=64)
     values, _ = critic(obs, act)
-    bn = torch.nn.BatchNorm1d(N * O, affine=False).train()
+    bn = torch.nn.BatchNorm1d(N * OBS_DIM, affine=False).train()
     sa = torch.cat((obs, torch.nn.functional.one_hot(act, A).float()), -1)
-    bn_sa = torch.nn.BatchNorm1d(N * (O + A), affine=False).train()
-    normed_sa = bn_sa(sa.reshape(64, -1)).reshape(64, N, O + A)
-    normed_obs = bn(obs.reshape(64, -1)).reshape(64, N, O)
+    bn_sa = torch.nn.BatchNorm1d(N * (OBS_DIM + A), affine=False).train()
+    normed_sa = bn_sa(sa.reshape(64, -1)).reshape(64, N, OBS_DIM + A)
+    normed_obs = bn(obs.reshape(64, -1)).reshape(64, N, OBS_DIM)
     want, _ = plain_attention_critic(critic, normed_obs, act, state_action=normed_sa)
     torch.testing.assert_close(values, want, rtol=1e-4, atol=1e-5)
 
@@ -167,15 +169,16 @@ def test_replicas_are_independent_critics(attention_path):
     critic holding that replica's parameters computes (BatchNorm statistics per replica included)."""
     torch.manual_seed(4)
     R, n = 2, N
-    twin = AttentionCritic(n, O, A, num_cells=H, heads=HEADS, input_norm=True, replicas=R)
+    twin = AttentionCritic(n, OBS_DIM, A, num_cells=H, heads=HEADS, input_norm=True, replicas=R)
     obs, act = inputs(B=2 * 9, seed=5)
     values, logits = twin(obs, act)
     for r in range(R):
-        single = AttentionCritic(n, O, A, num_cells=H, heads=HEADS, input_norm=True)
+        single = AttentionCritic(n, OBS_DIM, A, num_cells=H, heads=HEADS, input_norm=True)
         with torch.no_grad():
             for name in ("state_action_encoder", "state_encoder", "head_hidden", "head_out"):
                 for p in ("weight", "bias"):
-                    getattr(getattr(single, name), p).copy_(getattr(getattr(twin, name), p)[r * n:(r + 1) * n])
+                    getattr(getattr(single, name), p).copy_(
+                        getattr(getattr(twin, name), p)[r * n:(r + 1) * n])
             for name in ("query", "key", "value"):
                 rows = slice(r * H, (r + 1) * H)
                 getattr(single, name).weight.copy_(getattr(twin, name).weight[rows])
@@ -189,9 +192,9 @@ def test_replicas_are_independent_critics(attention_path):
 
 def test_bad_arguments_are_named():
     with pytest.raises(ValueError, match="n_agents must be >= 2"):
-        AttentionCritic(1, O)
+        AttentionCritic(1, OBS_DIM)
     with pytest.raises(ValueError, match="num_cells=10 must be divisible by heads=4"):
-        AttentionCritic(N, O, num_cells=10)
-    critic = AttentionCritic(N, O, A, num_cells=H, heads=HEADS)
+        AttentionCritic(N, OBS_DIM, num_cells=10)
+    critic = AttentionCritic(N, OBS_DIM, A, num_cells=H, heads=HEADS)
     with pytest.raises(ValueError, match=r"action must have shape \[7, 4\]"):
-        critic(torch.randn(7, N, O), torch.zeros(7, N - 1, dtype=torch.long))
+        critic(torch.randn(7, N, OBS_DIM), torch.zeros(7, N - 1, dtype=torch.long))

@@ -12,7 +12,7 @@ from torchrl_damac.algorithms.damac import DamacConfig
 from torchrl_damac.modules import make_actor, make_critic
 from torchrl_damac.modules.batched_mlp import BatchedMultiAgentMLP
 
-B, N, O, A = 64, 3, 18, 5
+B, N, OBS_DIM, A = 64, 3, 18, 5
 
 
 def _bf16_copy(module):
@@ -26,9 +26,9 @@ def _bf16_copy(module):
 
 def test_bf16_critic_matches_fp32_and_keeps_fp32_gradients():
     torch.manual_seed(0)
-    critic = make_critic(N, O).module
+    critic = make_critic(N, OBS_DIM).module
     fast = _bf16_copy(critic)
-    obs, act = torch.randn(B, N, O), torch.randint(A, (B, N))
+    obs, act = torch.randn(B, N, OBS_DIM), torch.randint(A, (B, N))
     ref, out = critic(obs, act), fast(obs, act)
     assert out.dtype == torch.float32 and out.shape == (B, N, A)
     scale = ref.abs().max()
@@ -38,18 +38,19 @@ def test_bf16_critic_matches_fp32_and_keeps_fp32_gradients():
     ref.pow(2).mean().backward()
     for p, q in zip(fast.parameters(), critic.parameters()):
         assert p.dtype == torch.float32 and p.grad.dtype == torch.float32
-        # measured: 0.2-5.6% relative error per tensor, the largest on the first layer (its inputs in bfloat16)
+        # measured: 0.2-5.6% relative error per tensor, the largest on the first layer (its inputs in
+        # bfloat16)
         assert (p.grad - q.grad).norm() <= 0.1 * q.grad.norm()
 
 
 def test_bf16_actor_logits_match_fp32():
     torch.manual_seed(0)
-    actor = make_actor(N, O)
-    fast = make_actor(N, O, compute_dtype=torch.bfloat16)
+    actor = make_actor(N, OBS_DIM)
+    fast = make_actor(N, OBS_DIM, compute_dtype=torch.bfloat16)
     fast.load_state_dict(actor.state_dict())
     from tensordict import TensorDict
 
-    td = TensorDict({"agents": TensorDict({"observation": torch.randn(B, N, O)}, [B, N])}, [B])
+    td = TensorDict({"agents": TensorDict({"observation": torch.randn(B, N, OBS_DIM)}, [B, N])}, [B])
     ref = actor(td.clone())["agents", "logits"]
     out = fast(td.clone())["agents", "logits"]
     assert out.dtype == torch.float32
@@ -58,7 +59,7 @@ def test_bf16_actor_logits_match_fp32():
 
 def test_compute_dtype_and_precision_are_checked():
     with pytest.raises(ValueError, match="compute_dtype must be None, torch.float32 or torch.bfloat16"):
-        make_critic(N, O, compute_dtype=torch.float16)
+        make_critic(N, OBS_DIM, compute_dtype=torch.float16)
     with pytest.raises(ValueError, match=r"algo.precision='fp16' is not allowed: fp32 or bf16"):
         DamacConfig(precision="fp16").validate()
 
@@ -67,9 +68,9 @@ def test_a_bf16_damac_update_moves_the_fp32_parameters():
     from tensordict import TensorDict
 
     torch.manual_seed(0)
-    algo = build_algorithm(DamacConfig(precision="bf16"), N, O, A)
+    algo = build_algorithm(DamacConfig(precision="bf16"), N, OBS_DIM, A)
     g = torch.Generator().manual_seed(1)
-    agents = lambda **kw: TensorDict({"observation": torch.randn(B, N, O, generator=g),  # noqa: E731
+    agents = lambda **kw: TensorDict({"observation": torch.randn(B, N, OBS_DIM, generator=g),  # noqa: E731
                                       "lambda": torch.rand(B, N, 1, generator=g), **kw}, [B, N])
     batch = TensorDict({"agents": agents(action=torch.randint(A, (B, N), generator=g)),
                         "next": TensorDict({"agents": agents(reward=torch.randn(B, N, 1, generator=g)),
@@ -166,9 +167,9 @@ def test_the_bf16_critic_uses_the_upcast_gemms_only_where_the_cpu_lacks_bf16_gem
         pytest.skip("this CPU has bfloat16 GEMMs: the upcast path is off")
     assert isinstance(bf16_gemm.bf16_gemms(torch.bfloat16, "cpu"), bf16_gemm.Bf16GemmsViaFloat32)
     torch.manual_seed(0)
-    critic = make_critic(N, O).module
+    critic = make_critic(N, OBS_DIM).module
     fast = _bf16_copy(critic)
-    obs, act = torch.randn(B, N, O), torch.randint(A, (B, N))
+    obs, act = torch.randn(B, N, OBS_DIM), torch.randint(A, (B, N))
     contexts = []
 
     def recording(dtype, device):

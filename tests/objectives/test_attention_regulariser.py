@@ -19,7 +19,7 @@ from torchrl_damac.modules import attention_critic as attention_module
 from torchrl_damac.modules import make_actor, make_attention_critic
 from torchrl_damac.objectives import DAMACLoss
 
-N, O, A, H, HEADS = 4, 6, 5, 16, 4  # head dimension d = H / HEADS = 4
+N, OBS_DIM, A, H, HEADS = 4, 6, 5, 16, 4  # head dimension d = H / HEADS = 4
 B = 16
 COEFF = 0.5  # large, so that float32 rounding of the TD term stays out of the comparison
 
@@ -75,13 +75,13 @@ def attention_path(request, monkeypatch):
 @pytest.mark.parametrize("input_norm", [False, True])
 def test_attention_regulariser_squares_the_raw_logits_as_maac(attention_path, input_norm):
     torch.manual_seed(3)
-    critic = make_attention_critic(N, O, A, num_cells=H, heads=HEADS, input_norm=input_norm)
-    loss = DAMACLoss(make_actor(N, O, A, num_cells=H), critic, beta=0.0, attention_reg_coeff=COEFF)
+    critic = make_attention_critic(N, OBS_DIM, A, num_cells=H, heads=HEADS, input_norm=input_norm)
+    loss = DAMACLoss(make_actor(N, OBS_DIM, A, num_cells=H), critic, beta=0.0, attention_reg_coeff=COEFF)
     loss.make_value_estimator(gamma=0.99)
     SoftUpdate(loss, tau=1e-3)
     g = torch.Generator().manual_seed(0)
-    obs, act = torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g)
-    batch = transitions(obs, act, torch.randn(B, N, O, generator=g), torch.randn(B, N, 1, generator=g),
+    obs, act = torch.randn(B, N, OBS_DIM, generator=g), torch.randint(A, (B, N), generator=g)
+    batch = transitions(obs, act, torch.randn(B, N, OBS_DIM, generator=g), torch.randn(B, N, 1, generator=g),
                         torch.zeros(B, 1, dtype=torch.bool))
     params = dict(loss.qvalue_network_params.items(True, True))
     leaves = list(params.values())

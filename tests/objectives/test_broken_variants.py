@@ -37,7 +37,8 @@ def _flags_truncation_terminates(tensordict, keys, name):
 def _td_lambda_across_episodes(gamma, lmbda, next_value, reward, done, terminated, **kw):
     from torchrl.objectives.value.functional import td_lambda_return_estimate
 
-    return td_lambda_return_estimate(gamma, lmbda, next_value, reward, torch.zeros_like(done), terminated, **kw)
+    return td_lambda_return_estimate(gamma, lmbda, next_value, reward, torch.zeros_like(done), terminated,
+                                     **kw)
 
 
 def _greedy_instead_of_sampled(probs):

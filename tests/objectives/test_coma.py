@@ -14,7 +14,7 @@ from tensordict.nn import TensorDictModule
 from torchrl_damac.modules import EpsilonMixedLogits, make_actor, make_critic
 from torchrl_damac.objectives import COMALoss
 
-N, A, O = 3, 4, 6  # agents, actions, observation size (logits in o[:A], the critic's feature in o[-1])
+N, A, OBS_DIM = 3, 4, 6  # agents, actions, observation size (logits in o[:A], the critic's feature in o[-1])
 E, T = 2, 6
 GAMMA, LMBDA = 0.9, 0.8
 
@@ -22,7 +22,8 @@ GAMMA, LMBDA = 0.9, 0.8
 def toy_loss(S_scale=0.0, target_scale=1.3, **kw) -> COMALoss:
     g = torch.Generator().manual_seed(1)
     table = TableCritic(torch.randn(N, A, generator=g), S_scale * torch.randn(N, N, A, generator=g))
-    critic = TensorDictModule(table, in_keys=[OBS, ("agents", "action")], out_keys=[("agents", "action_value")])
+    critic = TensorDictModule(table, in_keys=[OBS, ("agents", "action")],
+                              out_keys=[("agents", "action_value")])
     loss = COMALoss(probabilistic_actor(ObsLogits(A)), critic, gamma=GAMMA, lmbda=LMBDA, **kw)
     loss.target_qvalue_network_params["module", "scale"].data.fill_(target_scale)  # target != current critic
     return loss
@@ -32,7 +33,7 @@ def trajectories(seed=0) -> TensorDict:
     """``[E, T]``: trajectory 0 is truncated at its last step; trajectory 1 terminates at t = 2, a new
     episode starts at t = 3 and is cut by the batch end (no done)."""
     g = torch.Generator().manual_seed(seed)
-    obs = torch.randn(E, T + 1, N, O, generator=g)
+    obs = torch.randn(E, T + 1, N, OBS_DIM, generator=g)
     done = torch.zeros(E, T, 1, dtype=torch.bool)
     terminated = torch.zeros_like(done)
     truncated = torch.zeros_like(done)
@@ -40,7 +41,7 @@ def trajectories(seed=0) -> TensorDict:
     done[1, 2] = terminated[1, 2] = True
     next_obs = obs[:, 1:].clone()
     root_obs = obs[:, :-1].clone()
-    root_obs[1, 3] = torch.randn(N, O, generator=g)  # the reset observation of the new episode
+    root_obs[1, 3] = torch.randn(N, OBS_DIM, generator=g)  # the reset observation of the new episode
     agents = lambda o, **x: TensorDict({"observation": o, **x}, [E, T, N])  # noqa: E731
     return TensorDict({
         "agents": agents(root_obs, action=torch.randint(A, (E, T, N), generator=g)),
@@ -53,7 +54,8 @@ def trajectories(seed=0) -> TensorDict:
 
 def _q(loss, obs, action, params):
     """Q_i(o, (., u_-i)) [.., n, A] of the toy critic with ``params``."""
-    td = TensorDict({"agents": TensorDict({"observation": obs, "action": action}, obs.shape[:-1])}, obs.shape[:-2])
+    td = TensorDict({"agents": TensorDict({"observation": obs, "action": action}, obs.shape[:-1])},
+                    obs.shape[:-2])
     with params.to_module(loss.qvalue_network):
         return loss.qvalue_network(td)["agents", "action_value"]
 
@@ -68,7 +70,8 @@ def coma_oracle_target(loss, data) -> np.ndarray:
     q = _q(loss, obs, action, tp).gather(-1, action.unsqueeze(-1)).squeeze(-1).detach().numpy()  # [E, T, n]
     pi_next = torch.softmax(next_obs[..., :A], -1)  # the toy policy reads its logits from o[:A]
     # the toy critic ignores the others' actions when S = 0, so V is exact whatever u'_-i is drawn
-    v_next = (pi_next * _q(loss, next_obs, torch.zeros(E, T, N, dtype=torch.long), tp)).sum(-1).detach().numpy()
+    v_next = (pi_next * _q(loss, next_obs, torch.zeros(E, T, N, dtype=torch.long),
+                           tp)).sum(-1).detach().numpy()
     r = data["next", "agents", "reward"].squeeze(-1).numpy()
     done = data["next", "done"].squeeze(-1).numpy()
     term = data["next", "terminated"].squeeze(-1).numpy()
@@ -148,14 +151,15 @@ def test_critic_loss_is_squared_error_to_the_targets():
     flat = data.reshape(-1)
     loss_q, _ = loss.qvalue_loss(flat)
     action = flat["agents", "action"]
-    q = _q(loss, flat["agents", "observation"], action, loss.qvalue_network_params).gather(-1, action.unsqueeze(-1))
+    q = _q(loss, flat["agents", "observation"], action, loss.qvalue_network_params).gather(
+        -1, action.unsqueeze(-1))
     expected = (q - flat["agents", "value_target"]).pow(2).sum((-2, -1)).mean()
     assert float(loss_q.detach()) == pytest.approx(float(expected.detach()), rel=1e-6)
 
 
 def test_each_term_reaches_only_its_network():
     torch.manual_seed(0)
-    actor, critic = make_actor(N, O, A, num_cells=8), make_critic(N, O, A, num_cells=8)
+    actor, critic = make_actor(N, OBS_DIM, A, num_cells=8), make_critic(N, OBS_DIM, A, num_cells=8)
     loss = COMALoss(actor, critic)
     data = trajectories()
     loss.compute_value_target(data)
@@ -164,7 +168,8 @@ def test_each_term_reaches_only_its_network():
                                      ("actor_loss", "actor_network_params", "qvalue_network_params")):
         loss.zero_grad(set_to_none=True)
         getattr(loss, term)(flat)[0].backward()
-        assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in getattr(loss, reached).values(True, True))
+        assert all(p.grad is not None and p.grad.abs().sum() > 0
+                   for p in getattr(loss, reached).values(True, True))
         assert all(p.grad is None for p in getattr(loss, untouched).values(True, True))
         assert all(p.grad is None for p in loss.target_qvalue_network_params.values(True, True))
 
@@ -204,11 +209,11 @@ def test_epsilon_mixed_policy():
 def test_epsilon_anneals_as_pymarl_and_enters_log_pi():
     from torchrl_damac.algorithms import Coma, ComaConfig
 
-    algo = Coma(ComaConfig(hidden=8, epsilon_anneal_steps=1000), N, O, A)
+    algo = Coma(ComaConfig(hidden=8, epsilon_anneal_steps=1000), N, OBS_DIM, A)
     for steps, eps in ((0, 0.5), (500, 0.255), (1000, 0.01), (5000, 0.01)):
         algo.set_env_steps(steps)
         assert float(algo._mixing.epsilon) == pytest.approx(eps)
     algo.set_env_steps(0)
-    obs = TensorDict({"agents": TensorDict({"observation": torch.randn(4, N, O)}, [4, N])}, [4])
+    obs = TensorDict({"agents": TensorDict({"observation": torch.randn(4, N, OBS_DIM)}, [4, N])}, [4])
     logits = algo.actor(obs)["agents", "logits"]
     assert float(logits.exp().min()) >= 0.5 / A - 1e-6  # every action keeps eps / A

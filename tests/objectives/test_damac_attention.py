@@ -8,7 +8,7 @@ from torchrl.objectives import SoftUpdate
 from torchrl_damac.modules import make_actor, make_attention_critic
 from torchrl_damac.objectives import DAMACLoss
 
-N, O, A, H, HEADS = 4, 6, 5, 16, 4
+N, OBS_DIM, A, H, HEADS = 4, 6, 5, 16, 4
 
 
 def test_damac_loss_on_the_attention_critic_is_maac_shaped():
@@ -16,13 +16,14 @@ def test_damac_loss_on_the_attention_critic_is_maac_shaped():
     loss reaches only its own network."""
     torch.manual_seed(4)
     B = 16
-    loss = DAMACLoss(make_actor(N, O, num_cells=H), make_attention_critic(N, O, num_cells=H, heads=HEADS),
+    loss = DAMACLoss(make_actor(N, OBS_DIM, num_cells=H),
+                     make_attention_critic(N, OBS_DIM, num_cells=H, heads=HEADS),
                      beta=0.0, entropy_coeff=0.01)
     loss.make_value_estimator(gamma=0.99)
     SoftUpdate(loss, tau=1e-3)
     g = torch.Generator().manual_seed(0)
-    batch = transitions(torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g),
-                        torch.randn(B, N, O, generator=g), torch.randn(B, N, 1, generator=g),
+    batch = transitions(torch.randn(B, N, OBS_DIM, generator=g), torch.randint(A, (B, N), generator=g),
+                        torch.randn(B, N, OBS_DIM, generator=g), torch.randn(B, N, 1, generator=g),
                         torch.zeros(B, 1, dtype=torch.bool))
     out = loss(batch)
     actor_p = list(loss.actor_network_params.values(True, True))
@@ -35,14 +36,15 @@ def test_damac_loss_on_the_attention_critic_is_maac_shaped():
 
 def _batch(B=16, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return transitions(torch.randn(B, N, O, generator=g), torch.randint(A, (B, N), generator=g),
-                       torch.randn(B, N, O, generator=g), torch.randn(B, N, 1, generator=g),
+    return transitions(torch.randn(B, N, OBS_DIM, generator=g), torch.randint(A, (B, N), generator=g),
+                       torch.randn(B, N, OBS_DIM, generator=g), torch.randn(B, N, 1, generator=g),
                        torch.zeros(B, 1, dtype=torch.bool))
 
 
 def _losses(**kw):
     torch.manual_seed(5)
-    actor, critic = make_actor(N, O, num_cells=H), make_attention_critic(N, O, num_cells=H, heads=HEADS)
+    actor, critic = (make_actor(N, OBS_DIM, num_cells=H),
+                     make_attention_critic(N, OBS_DIM, num_cells=H, heads=HEADS))
     loss = DAMACLoss(actor, critic, beta=0.0, **kw)
     loss.make_value_estimator(gamma=0.99)
     SoftUpdate(loss, tau=1e-3)
@@ -62,13 +64,15 @@ def test_maac_regularisers_add_what_maac_adds():
         torch.manual_seed(9)
         outs.append(loss(batch.clone()))
     with torch.no_grad():
-        critic_logits = regularised.qvalue_network(batch.clone())["agents", "attention_logits"]  # [B, n, heads, n]
+        # [B, n, heads, n]
+        critic_logits = regularised.qvalue_network(batch.clone())["agents", "attention_logits"]
         off_diagonal = critic_logits[..., ~torch.eye(N, dtype=torch.bool).unsqueeze(-2).expand(N, HEADS, N)]
         want_attention = 0.0
         for i in range(N):
             for h in range(HEADS):
                 others = [j for j in range(N) if j != i]
-                raw_logit = critic_logits[:, i, h, others] / regularised.qvalue_network.module.attention_logit_scale
+                raw_logit = (critic_logits[:, i, h, others]
+                             / regularised.qvalue_network.module.attention_logit_scale)
                 want_attention += raw_logit.pow(2).mean()
         raw = regularised.actor_network.module[0](batch.clone())["agents", "logits"]  # [B, n, A]
     assert off_diagonal.abs().sum() > 0
@@ -81,7 +85,7 @@ def test_maac_regularisers_add_what_maac_adds():
 def test_attention_regulariser_needs_an_attention_critic():
     from torchrl_damac.modules import make_critic
 
-    loss = DAMACLoss(make_actor(N, O, num_cells=H), make_critic(N, O, num_cells=H), beta=0.0,
+    loss = DAMACLoss(make_actor(N, OBS_DIM, num_cells=H), make_critic(N, OBS_DIM, num_cells=H), beta=0.0,
                      attention_reg_coeff=1e-3)
     loss.make_value_estimator(gamma=0.99)
     SoftUpdate(loss, tau=1e-3)

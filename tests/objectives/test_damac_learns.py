@@ -9,6 +9,8 @@ from torchrl.objectives import SoftUpdate
 from torchrl_damac.modules import make_actor, make_critic
 from torchrl_damac.objectives import DAMACLoss
 
+pytestmark = pytest.mark.slow  # a few thousand gradient steps per test (9 s each)
+
 N_AGENTS, OBS_DIM, N_ACTIONS, BATCH = 2, 4, 5, 256
 GOOD = torch.tensor([3, 1])  # each agent's best action
 

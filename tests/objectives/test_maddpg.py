@@ -13,7 +13,7 @@ import torchrl_damac.objectives.maddpg as maddpg_module
 from torchrl_damac.modules import make_actor, make_maddpg_critic
 from torchrl_damac.objectives import MADDPGLoss, straight_through_gumbel
 
-N, O, A = 3, 4, 5
+N, OBS_DIM, A = 3, 4, 5
 OBS = ("agents", "observation")
 
 
@@ -123,11 +123,11 @@ def test_actor_step_uses_own_sample_and_the_others_current_greedy_actions(monkey
 
 def test_each_loss_reaches_only_its_network():
     torch.manual_seed(0)
-    actor = make_actor(N, O, num_cells=16).module[0]  # the logits module of the categorical actor
-    loss = MADDPGLoss(actor, make_maddpg_critic(N, O, num_cells=16))
+    actor = make_actor(N, OBS_DIM, num_cells=16).module[0]  # the logits module of the categorical actor
+    loss = MADDPGLoss(actor, make_maddpg_critic(N, OBS_DIM, num_cells=16))
     loss.make_value_estimator(gamma=0.95)
     SoftUpdate(loss, tau=0.01)
-    out = loss(batch(obs_dim=O))
+    out = loss(batch(obs_dim=OBS_DIM))
     actor_p = list(loss.actor_network_params.values(True, True))
     critic_p = list(loss.qvalue_network_params.values(True, True))
     a = torch.autograd.grad(out["loss_actor"], actor_p + critic_p, allow_unused=True, retain_graph=True)

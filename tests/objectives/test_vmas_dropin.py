@@ -85,7 +85,8 @@ def assert_batch_as_collected(batch, env: EnvBase, keys: list) -> None:
 
 
 def adam(params, lr=1e-3):
-    return torch.optim.Adam(list(params.values(True, True)) if hasattr(params, "values") else list(params), lr=lr)
+    return torch.optim.Adam(list(params.values(True, True)) if hasattr(params, "values") else list(params),
+                            lr=lr)
 
 
 def test_vmas_key_layout():
@@ -108,7 +109,8 @@ def test_vmas_key_layout():
 def off_policy_parts(loss, actor):
     """SoftUpdate, one Adam per term, and snapshots of every parameter set the loss should move."""
     updater = SoftUpdate(loss, tau=0.05)
-    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params), "actor_loss": adam(loss.actor_network_params)}
+    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params),
+                  "actor_loss": adam(loss.actor_network_params)}
     before = {name: snapshot(getattr(loss, name)) for name in (
         "actor_network_params", "qvalue_network_params", "target_actor_network_params",
         "target_qvalue_network_params")}
@@ -116,7 +118,8 @@ def off_policy_parts(loss, actor):
 
 
 def off_policy_steps(buffer, loss, optimisers, updater) -> None:
-    """STEPS_PER_BATCH updates in Algorithm 1's order (critic, then actor), each term finite, then SoftUpdate."""
+    """STEPS_PER_BATCH updates in Algorithm 1's order (critic, then actor), each term finite, then
+    SoftUpdate."""
     for _ in range(STEPS_PER_BATCH):
         sample = buffer.sample()
         for term, optimiser in optimisers.items():
@@ -139,7 +142,8 @@ def test_damac_on_vmas(critic_kind):
         critic = make_critic(L["n_agents"], L["obs_dim"], L["n_actions"], depth=1, **net)
         options = {}
     else:
-        critic = make_attention_critic(L["n_agents"], L["obs_dim"], L["n_actions"], heads=2, input_norm=True, **net)
+        critic = make_attention_critic(L["n_agents"], L["obs_dim"], L["n_actions"], heads=2, input_norm=True,
+                                       **net)
         options = dict(entropy_coeff=0.01, attention_reg_coeff=1e-3, logits_reg_coeff=1e-3)
     loss = DAMACLoss(actor, critic, beta=0.0, **options)
     loss.set_keys(action=L["action"], reward=L["reward"], done=L["done"], terminated=L["terminated"],
@@ -169,11 +173,13 @@ def test_damac_on_vmas(critic_kind):
     assert not torch.allclose(target[~terminated], stored[("next", *L["reward"])][~terminated])
     for name, values in before.items():
         assert_all_changed(values, getattr(loss, name), name)
-    assert_all_changed(before_policy, actor, "the collector's policy")  # the loss trains what the collector runs
+    # the loss trains what the collector runs
+    assert_all_changed(before_policy, actor, "the collector's policy")
 
 
 def test_maddpg_on_vmas():
-    """MADDPGLoss on the logits module of make_actor (the collector runs the whole actor) and make_maddpg_critic."""
+    """MADDPGLoss on the logits module of make_actor (the collector runs the whole actor) and
+    make_maddpg_critic."""
     env = make_vmas()
     L = env_layout(env)
     net = dict(num_cells=HIDDEN, depth=1, group=L["group"])
@@ -201,20 +207,23 @@ def test_maddpg_on_vmas():
 
 
 def test_coma_on_vmas():
-    """COMALoss on-policy: TD(lambda) targets on each collected [E, T] batch, then minibatches from a buffer."""
+    """COMALoss on-policy: TD(lambda) targets on each collected [E, T] batch, then minibatches from a
+    buffer."""
     env = make_vmas()
     L = env_layout(env)
     net = dict(num_cells=HIDDEN, depth=1, group=L["group"])
-    actor = make_actor(L["n_agents"], L["obs_dim"], L["n_actions"], epsilon=0.5, **net)  # pymarl's exploration
+    # epsilon: pymarl's exploration
+    actor = make_actor(L["n_agents"], L["obs_dim"], L["n_actions"], epsilon=0.5, **net)
     critic = make_critic(L["n_agents"], L["obs_dim"], L["n_actions"], **net)
     loss = COMALoss(actor, critic, gamma=0.99, lmbda=0.8)
     loss.set_keys(action=L["action"], reward=L["reward"], done=L["done"], terminated=L["terminated"],
                   logits=(L["group"], "logits"), action_value=(L["group"], "action_value"),
                   value_target=(L["group"], "value_target"))
     target_copy = HardUpdate(loss, value_network_update_interval=1)
-    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params), "actor_loss": adam(loss.actor_network_params)}
-    before = {name: snapshot(getattr(loss, name)) for name in ("actor_network_params", "qvalue_network_params",
-                                                               "target_qvalue_network_params")}
+    optimisers = {"qvalue_loss": adam(loss.qvalue_network_params),
+                  "actor_loss": adam(loss.actor_network_params)}
+    before = {name: snapshot(getattr(loss, name)) for name in (
+        "actor_network_params", "qvalue_network_params", "target_qvalue_network_params")}
     before_policy = snapshot(actor)
 
     buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(FRAMES), sampler=SamplerWithoutReplacement(),
@@ -223,7 +232,8 @@ def test_coma_on_vmas():
     for batch in collector:
         assert_batch_as_collected(batch, env, loss.in_keys)
         target = loss.compute_value_target(batch)  # on the whole [E, T] batch, time last
-        assert target.shape == (NUM_ENVS, FRAMES // NUM_ENVS, L["n_agents"], 1) and torch.isfinite(target).all()
+        assert (target.shape == (NUM_ENVS, FRAMES // NUM_ENVS, L["n_agents"], 1)
+                and torch.isfinite(target).all())
         buffer.empty()
         buffer.extend(batch.reshape(-1))
         for _ in range(STEPS_PER_BATCH):  # critic minibatches
@@ -268,8 +278,9 @@ def test_mappo_on_vmas():
                                     batch_size=FRAMES // STEPS_PER_BATCH)
     collector = collector_for(env, actor)
     for batch in collector:
-        assert_batch_as_collected(batch, env, [("next", L["reward"]), ("next", "done"), ("next", "terminated"),
-                                               L["action"], (L["group"], "action_log_prob")])
+        assert_batch_as_collected(batch, env, [("next", L["reward"]), ("next", "done"),
+                                               ("next", "terminated"), L["action"],
+                                               (L["group"], "action_log_prob")])
         with torch.no_grad():
             loss.value_estimator(batch, params=loss.critic_network_params,
                                  target_params=loss.target_critic_network_params)

@@ -32,8 +32,10 @@ def compose_cfg(overrides):
 
 
 def kill_9_after_first_checkpoint(overrides, run_dir: Path, table: Path, rows: int = 8, timeout: float = 240):
-    """Start the app in ``run_dir`` and SIGKILL it once ``checkpoint.pt`` exists and ``table`` has ``rows`` rows."""
-    proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={run_dir}"],
+    """Start the app in ``run_dir`` and SIGKILL it once ``checkpoint.pt`` exists and ``table`` has ``rows``
+    rows."""
+    proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides,
+                             f"hydra.run.dir={run_dir}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + timeout
     try:
@@ -66,7 +68,8 @@ def test_paper_preset_matches_section_v_a():
     t, a = cfg.train, cfg.algo
     assert (cfg.env.num_envs, t.buffer_size, t.batch_size, t.steps_per_update, t.updates_per_cycle) == (
         8, 1_000_000, 1024, 100, 4)
-    assert (a.lr_actor, a.lr_critic, a.tau, a.gamma, a.beta, t.episodes) == (1e-3, 1e-3, 1e-3, 0.99, 1.0, 10_000)
+    assert (a.lr_actor, a.lr_critic, a.tau, a.gamma, a.beta, t.episodes) == (
+        1e-3, 1e-3, 1e-3, 0.99, 1.0, 10_000)
 
 
 def test_unknown_config_key_is_rejected():
@@ -96,10 +99,12 @@ def test_bad_values_fail_before_training(override, message):
         to_run_config(compose_cfg(overrides + [override]))
 
 
+@pytest.mark.slow  # trains through the app
 def test_app_end_to_end_writes_every_artifact(tmp_path):
     cfg = to_run_config(compose_cfg(TINY))
     result = run(cfg, tmp_path)
-    for name in ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "rollout.gif", "checkpoint.pt", "config.yaml"):
+    for name in ("train.csv", "eval.csv", "reward_curve.png", "heatmaps.png", "rollout.gif", "checkpoint.pt",
+                 "config.yaml"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert list((tmp_path / "torchrl_logs").rglob("*.csv")), "TorchRL CSVLogger wrote nothing"
     train = read_rows(tmp_path / "train.csv")
@@ -110,19 +115,23 @@ def test_app_end_to_end_writes_every_artifact(tmp_path):
     assert set(result) >= {"return", "success", "collisions"}
 
 
+@pytest.mark.slow  # trains through the app
 def test_train_figures_chooses_which_figures_a_run_writes_and_redraw_writes_them_all(tmp_path):
     from torchrl_damac.train.figures import redraw
 
     tiny = [o for o in TINY if not o.startswith("train.episodes")] + ["train.episodes=8", "logger=none"]
     for which, written in (("rollout", {"rollout.gif"}), ("none", set())):
         run(to_run_config(compose_cfg(tiny + [f"train.figures={which}"])), tmp_path / which)
-        assert {p.name for p in (tmp_path / which).iterdir() if p.suffix in (".png", ".gif")} == written, which
-        assert (tmp_path / which / "train.csv").exists() and list((tmp_path / which / "trajectories").glob("*.npy"))
+        assert {p.name for p in (tmp_path / which).iterdir()
+                if p.suffix in (".png", ".gif")} == written, which
+        assert ((tmp_path / which / "train.csv").exists()
+                and list((tmp_path / which / "trajectories").glob("*.npy")))
     redraw(tmp_path / "none")
     assert {p.name for p in (tmp_path / "none").iterdir() if p.suffix in (".png", ".gif")} == {
         "reward_curve.png", "heatmaps.png", "rollout.gif"}
 
 
+@pytest.mark.slow  # trains through the app
 def test_resume_equals_unbroken_run(tmp_path):
     base = to_run_config(compose_cfg(TINY))
     run(base, tmp_path / "unbroken")
@@ -135,6 +144,7 @@ def test_resume_equals_unbroken_run(tmp_path):
         assert read_rows(tmp_path / "broken" / table) == read_rows(tmp_path / "unbroken" / table), table
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     """Kill the app with SIGKILL after its first checkpoint; the resumed run ends as the unbroken one."""
     overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
@@ -155,9 +165,11 @@ def test_kill_9_loses_at_most_one_checkpoint_interval(tmp_path):
     logged = {f.relative_to(victim).as_posix(): [line.split(",")[0] for line in f.read_text().splitlines()]
               for f in (victim / "torchrl_logs").rglob("*.csv")}
     assert logged and logged == {f.relative_to(unbroken).as_posix(): [line.split(",")[0] for line in
-                                 f.read_text().splitlines()] for f in (unbroken / "torchrl_logs").rglob("*.csv")}
+                                 f.read_text().splitlines()]
+                                 for f in (unbroken / "torchrl_logs").rglob("*.csv")}
 
 
+@pytest.mark.slow  # trains through the app
 def test_wandb_logger_works_offline(tmp_path, monkeypatch):
     monkeypatch.setenv("WANDB_DIR", str(tmp_path))
     monkeypatch.setenv("WANDB_SILENT", "true")
@@ -178,18 +190,21 @@ def test_lambda_options_reach_the_transform_and_the_loss():
     assert build_algorithm(cfg.algo, 3, 18, 5).loss.lambda_in_actor is False
 
 
+@pytest.mark.slow  # trains through the app
 def test_trainer_needs_no_hydra(tmp_path):
-    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=4", "train.eval_every=0", "train.checkpoint_every=0"]))
+    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=4", "train.eval_every=0",
+                                            "train.checkpoint_every=0"]))
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
     assert len(read_rows(tmp_path / "train.csv")) == 4
 
 
+@pytest.mark.slow  # trains through the app
 def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
     """With algo.normalise_rewards the loss sees (r_i - mean_i) / std_i over the whole buffer (numpy's
     std, ddof 0), the buffer keeps raw rewards, and lambda is not touched."""
-    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=8", "train.eval_every=0", "train.checkpoint_every=0",
-                                            "algo.normalise_rewards=true"]))
+    cfg = to_run_config(compose_cfg(TINY + ["train.episodes=8", "train.eval_every=0",
+                                            "train.checkpoint_every=0", "algo.normalise_rewards=true"]))
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
     stored = trainer.buffer[:]  # every transition the buffer holds, [N]
@@ -219,5 +234,6 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
     assert len(seen["reward"]) == 2  # the critic step and the policy step
     for reward in seen["reward"]:
         np.testing.assert_allclose(reward.numpy(), expected, rtol=1e-4, atol=1e-5)
-    np.testing.assert_array_equal(seen["lambda"].numpy(), stored.get(("next", "agents", "lambda")).numpy()[index])
+    np.testing.assert_array_equal(seen["lambda"].numpy(),
+                                  stored.get(("next", "agents", "lambda")).numpy()[index])
     assert np.abs(raw - trainer.buffer[:].get(("next", "agents", "reward")).numpy()).max() == 0.0

@@ -14,6 +14,8 @@ from test_app import TINY, compose_cfg
 
 from torchrl_damac.train.app import resumed_config, run, to_run_config
 
+pytestmark = pytest.mark.slow  # each case launches the app in a subprocess (31-47 s each)
+
 #: tiny runs of 8 episodes (algo= named, so that the app adds no default method to the command line)
 TINY_ = [*(o for o in TINY if not o.startswith("train.episodes")), "train.figures=none"]
 DAMAC = ["algo=damac", "logger=csv", *TINY_]
@@ -58,24 +60,27 @@ def _other_algorithm(run_dir, maddpg):
 # (command line, with {run} for the old run's copy; how to damage that copy first; stderr's line starts with)
 CASES = {
     "spawn area too small": (["algo=damac", "env=bottleneck", "env.n_agents=100"], None,
-                             "damac-train: config env.n_agents=100 is not allowed: must be <= 23 (what bottleneck's "),
+                             "damac-train: config env.n_agents=100 is not allowed: must be <= 23 "
+                             "(what bottleneck's "),
     "lr inf": (["algo=damac", "algo.lr_actor=inf"], None,
                "damac-train: config algo.lr_actor=inf is not allowed: must be a finite number > 0"),
     "lr nan": (["algo=damac", "algo.lr_critic=nan"], None,
                "damac-train: config algo.lr_critic=nan is not allowed: must be a finite number > 0"),
     "lr 0": (["algo=maac", "algo.lr_actor=0"], None, "damac-train: config algo.lr_actor=0.0 is not allowed"),
-    "lr < 0": (["algo=damac", "algo.lr_critic=-0.001"], None, "damac-train: config algo.lr_critic=-0.001 is not"),
+    "lr < 0": (["algo=damac", "algo.lr_critic=-0.001"], None,
+               "damac-train: config algo.lr_critic=-0.001 is not"),
     "corrupt checkpoint": (["resume={run}", "train.episodes=16"], _corrupt,
                            "damac-train: resume='{run}': checkpoint.pt is damaged ("),
-    "corrupt checkpoint, resume=auto": (["resume=auto", "hydra.run.dir={run}", *DAMAC, "train.episodes=16"], _corrupt,
-                                        "damac-train: resume='{run}': checkpoint.pt is damaged ("),
+    "corrupt checkpoint, resume=auto": (["resume=auto", "hydra.run.dir={run}", *DAMAC, "train.episodes=16"],
+                                        _corrupt, "damac-train: resume='{run}': checkpoint.pt is damaged ("),
     "empty checkpoint": (["resume={run}", "train.episodes=16"], _empty,
                          "damac-train: resume='{run}': checkpoint.pt is empty"),
     "other algorithm's checkpoint": (["resume={run}", "train.episodes=16"], _other_algorithm,
-                                     "damac-train: resume='{run}': checkpoint.pt holds algo.name='maddpg', not this "
-                                     "run's 'damac'"),
-    **{f"resume with {key}": ([f"resume={{run}}", f"{key}={new}", "train.episodes=16"], None,
-                              f"damac-train: config {key}={shown} is not allowed on resume: the run has {old}")
+                                     "damac-train: resume='{run}': checkpoint.pt holds algo.name='maddpg', "
+                                     "not this run's 'damac'"),
+    **{f"resume with {key}": (["resume={run}", f"{key}={new}", "train.episodes=16"], None,
+                              f"damac-train: config {key}={shown} is not allowed on resume: "
+                              f"the run has {old}")
        for key, new, shown, old in [("env.name", "crossing_corridor", "'crossing_corridor'", "'bottleneck'"),
                                     ("env.num_envs", "2", "2", "4"), ("env.n_agents", "2", "2", "None"),
                                     ("algo.name", "maac", "'maac'", "'damac'"), ("seed", "1", "1", "0"),
@@ -97,7 +102,8 @@ def test_a_bad_value_is_one_line_exit_2_and_writes_nothing(tmp_path, finished_ru
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith(message.replace("{run}", str(old))), out.stderr
     assert len(lines[0].replace(str(old), "<dir>")) <= 110, lines[0]
-    assert not (tmp_path / "outputs").exists(), list((tmp_path / "outputs").rglob("*"))  # no new run directory
+    # no new run directory
+    assert not (tmp_path / "outputs").exists(), list((tmp_path / "outputs").rglob("*"))
     assert _files(old, hydra_too=not resume_auto) == before  # the old run as it was
 
 

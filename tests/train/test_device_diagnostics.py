@@ -13,9 +13,11 @@ from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import to_run_config
 from torchrl_damac.train.config import register_configs
 
-TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=0", "train.eval_episodes=2", "train.batch_size=16",
-        "train.buffer_size=1000", "train.steps_per_update=10", "train.checkpoint_every=0", "train.progress=false",
-        "logger=none", "train.episodes=4"]
+pytestmark = pytest.mark.slow  # trains each algorithm through the app (9-13 s each)
+
+TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=0", "train.eval_episodes=2",
+        "train.batch_size=16", "train.buffer_size=1000", "train.steps_per_update=10",
+        "train.checkpoint_every=0", "train.progress=false", "logger=none", "train.episodes=4"]
 
 
 @pytest.mark.parametrize("algo", ["damac", "maac", "maddpg", "coma", "mappo"])

@@ -9,9 +9,12 @@ at least one evaluation episode in four must end at the goal. Measured with this
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from torchrl_damac.algorithms import DamacConfig
 from torchrl_damac.train import EnvConfig, LoggerConfig, RunConfig, TrainConfig, Trainer
+
+pytestmark = pytest.mark.slow  # DAMAC trains 400 episodes (113 s)
 
 
 def test_damac_learns_to_cross_an_open_room(tmp_path):

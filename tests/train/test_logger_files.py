@@ -8,7 +8,8 @@ from test_app import TINY, compose_cfg, read_rows
 from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import auto_resumed_config, resumed_config, run, to_run_config
 
-BASE = ["algo=damac", "logger=csv", *(o for o in TINY if not o.startswith("train.episodes")), "train.figures=none"]
+BASE = ["algo=damac", "logger=csv", *(o for o in TINY if not o.startswith("train.episodes")),
+        "train.figures=none"]
 RUN = [*BASE, "train.episodes=16"]
 
 
@@ -23,13 +24,16 @@ def _killed(self):
 def _scalar_steps(run_dir) -> dict[str, list[int]]:
     files = sorted((run_dir / "torchrl_logs").rglob("scalars/**/*.csv"))
     assert files, "the CSV logger wrote nothing"
-    return {f.relative_to(run_dir).as_posix(): [int(line.split(",")[0]) for line in f.read_text().splitlines()]
+    return {f.relative_to(run_dir).as_posix(): [int(line.split(",")[0])
+                                                for line in f.read_text().splitlines()]
             for f in files}
 
 
+@pytest.mark.slow  # trains through the app
 def test_resume_auto_before_the_first_checkpoint_starts_the_logger_files_again(tmp_path, monkeypatch):
     victim = tmp_path / "victim"
-    with monkeypatch.context() as patch:  # killed at its first checkpoint (episode 8): logged 0..8, saved nothing
+    # killed at its first checkpoint (episode 8): logged 0..8, saved nothing
+    with monkeypatch.context() as patch:
         patch.setattr(Trainer, "save_checkpoint", _killed)
         with pytest.raises(Killed):
             run(to_run_config(compose_cfg(RUN)), victim)
@@ -47,6 +51,7 @@ def test_resume_auto_before_the_first_checkpoint_starts_the_logger_files_again(t
     assert read_rows(victim / "train.csv") == read_rows(unbroken / "train.csv")
 
 
+@pytest.mark.slow  # trains through the app
 def test_a_resumed_run_keeps_its_logger_experiment(tmp_path):
     """The resumed run logs into the experiment folder the run already has, even one whose name today's
     settings would not give (e.g. a run of an older version), and no second folder appears."""

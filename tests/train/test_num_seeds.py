@@ -17,7 +17,8 @@ from omegaconf import OmegaConf
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from torchrl_damac.algorithms import ComaConfig, DamacConfig, MaacConfig, MaddpgConfig, MappoConfig, build_algorithm
+from torchrl_damac.algorithms import (ComaConfig, DamacConfig, MaacConfig, MaddpgConfig, MappoConfig,
+                                      build_algorithm)
 from torchrl_damac.algorithms.base import clip_grad_norm_per_replica_
 from torchrl_damac.train import Trainer
 from torchrl_damac.train.app import run, to_run_config
@@ -124,7 +125,8 @@ def test_coma_replicas_permute_their_own_rows():
 
 @pytest.mark.parametrize("config", [DamacConfig, MaddpgConfig, MaacConfig])
 def test_a_replicas_critic_step_is_the_single_runs_step(config):
-    """Replica 0 of a replicated update on ``[R*B]`` takes the critic step a single run takes on its B rows."""
+    """Replica 0 of a replicated update on ``[R*B]`` takes the critic step a single run takes on its B
+    rows."""
     R, B = 2, 32
     torch.manual_seed(0)
     single = build_algorithm(config(), N, OBS, A)
@@ -192,7 +194,8 @@ def test_replica_sampler_draws_each_replica_from_its_own_column():
     R, B = 3, 50
     buffer = build_replica_buffer(buffer_size=100, batch_size=B, replicas=R, device="cpu")
     replica_of_row = torch.arange(R).expand(40, R)  # 40 transitions of each replica, tagged with it
-    buffer.extend(TensorDict({"who": replica_of_row, "t": torch.arange(40).unsqueeze(1).expand(40, R)}, [40, R]))
+    buffer.extend(TensorDict({"who": replica_of_row, "t": torch.arange(40).unsqueeze(1).expand(40, R)},
+                             [40, R]))
     sample = buffer.sample()
     assert sample.shape == (R * B,)
     assert torch.equal(sample["who"], torch.arange(R).repeat_interleave(B))  # replica-major, own column
@@ -205,6 +208,7 @@ def _cfg(*extra):
     return to_run_config(compose_cfg([*TINY, "logger=none", *extra]))
 
 
+@pytest.mark.slow  # trains through the app
 def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
     """MAAC's reward normalisation with replicas: replica r's sampled rewards become (r - mean_r) / std_r
     over the rewards in replica r's column of the buffer (numpy's std, ddof 0), per agent."""
@@ -226,13 +230,15 @@ def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
     trainer.buffer.sample = lambda: sample.clone()
     seen = []
     original = trainer.loss.qvalue_loss
-    trainer.loss.qvalue_loss = lambda td: seen.append(td.get(("next", "agents", "reward")).clone()) or original(td)
+    trainer.loss.qvalue_loss = lambda td: (seen.append(td.get(("next", "agents", "reward")).clone())
+                                           or original(td))
     trainer.update()
     expected = np.concatenate([(raw[:B, 0] - raw[:, 0].mean(0)) / raw[:, 0].std(0),
                                (raw[B:2 * B, 1] - raw[:, 1].mean(0)) / raw[:, 1].std(0)])
     np.testing.assert_allclose(seen[0].numpy(), expected, rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("algo", ["damac", "maddpg", "maac", "coma"])
 def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_path, algo):
     """Replica r of ``num_seeds=2 seed=5`` evaluates its untrained networks exactly as ``seed=5 + r`` does,
@@ -244,6 +250,7 @@ def test_each_replica_starts_and_is_evaluated_as_the_single_run_of_its_seed(tmp_
     assert replicas[0][0]["return"] != replicas[1][0]["return"]
 
 
+@pytest.mark.slow  # trains through the app
 @pytest.mark.parametrize("algo", ["maac", "maddpg", "coma"])
 def test_every_method_with_replicas_trains_each_seed(tmp_path, algo):
     """``num_seeds=2`` trains MAAC, MADDPG and COMA end to end: each seed's tables, finite losses, and
@@ -260,6 +267,7 @@ def test_every_method_with_replicas_trains_each_seed(tmp_path, algo):
     assert [r["loss_qvalue"] for r in rows[0]] != [r["loss_qvalue"] for r in rows[1]]
 
 
+@pytest.mark.slow  # trains through the app
 def test_num_seeds_one_is_the_single_run(tmp_path):
     run(_cfg("train.episodes=8"), tmp_path / "default")
     run(_cfg("train.episodes=8", "train.num_seeds=1"), tmp_path / "one")
@@ -279,26 +287,31 @@ def _files(run_dir: Path) -> dict:
     return files
 
 
+@pytest.mark.slow  # trains through the app
 def test_replicas_write_a_single_runs_files_the_same_each_time(tmp_path):
     for name in ("first", "second"):
         run(_cfg("train.episodes=8", "train.num_seeds=2", "seed=3"), tmp_path / name)
     first = _files(tmp_path / "first")
     assert first == _files(tmp_path / "second")
     for seed in (3, 4):
-        for name in ("train.csv", "eval.csv", "eval_episodes.csv", "config.yaml", "finished.json", "rollout.gif"):
+        for name in ("train.csv", "eval.csv", "eval_episodes.csv", "config.yaml", "finished.json",
+                     "rollout.gif"):
             assert f"seed{seed}/{name}" in first, name
         assert (tmp_path / "first" / f"seed{seed}" / "reward_curve.png").exists()
         assert (tmp_path / "first" / f"seed{seed}" / "heatmaps.png").exists()
         assert len(first[f"seed{seed}/train.csv"]) == 8
-        replica_cfg = OmegaConf.load(tmp_path / "first" / f"seed{seed}" / "config.yaml")  # its seed's single run
+        # its seed's single run
+        replica_cfg = OmegaConf.load(tmp_path / "first" / f"seed{seed}" / "config.yaml")
         assert (replica_cfg.seed, replica_cfg.train.num_seeds) == (seed, 1)
     assert first["seed3/train.csv"] != first["seed4/train.csv"]
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_num_seeds_resumes_after_kill_9(tmp_path):
     """SIGKILL a two-seed run after its first checkpoint; resumed, both seeds end as the unbroken run's."""
     overrides = [o for o in TINY if not o.startswith(("train.episodes", "train.checkpoint_every"))]
-    overrides += ["algo=damac", "train.episodes=24", "train.checkpoint_every=4", "logger=none", "train.num_seeds=2"]
+    overrides += ["algo=damac", "train.episodes=24", "train.checkpoint_every=4", "logger=none",
+                  "train.num_seeds=2"]
     unbroken = tmp_path / "unbroken"
     run(to_run_config(compose_cfg(overrides)), unbroken)
     victim = tmp_path / "victim"
@@ -315,7 +328,8 @@ def test_num_seeds_resumes_after_kill_9(tmp_path):
 @pytest.mark.parametrize("overrides, message", [
     (["train.num_seeds=0"], "config train.num_seeds=0 is not allowed: must be >= 1"),
     (["train.num_seeds=2", "algo=mappo"], "config train.num_seeds=2 is not allowed: seeds side by side are "
-                                          "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], not 'mappo'"),
+                                          "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], "
+                                          "not 'mappo'"),
     (["train.num_seeds=2", "algo=mappo"], "its centralised value network has no replica dimension): run one "
                                           "process per seed (train.num_seeds=1)"),
 ])
@@ -325,8 +339,9 @@ def test_bad_num_seeds_is_refused_by_name(overrides, message):
 
 
 def test_plain_python_construction_refuses_replicas_by_the_same_rule():
-    with pytest.raises(ValueError, match=re.escape("config train.num_seeds=2 is not allowed: seeds side by side are "
-                                                   "supported for algo.name in ['damac', 'maac', 'coma', 'maddpg'], "
+    with pytest.raises(ValueError, match=re.escape("config train.num_seeds=2 is not allowed: seeds side by "
+                                                   "side are supported for algo.name in "
+                                                   "['damac', 'maac', 'coma', 'maddpg'], "
                                                    "not 'mappo' (TorchRL's MAPPOLoss")):
         build_algorithm(MappoConfig(), N, OBS, A, replicas=2)
 

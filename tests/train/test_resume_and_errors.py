@@ -42,10 +42,12 @@ def _crash_after_checkpoint(tmp_path, logger_overrides):
 def _scalar_steps(run_dir: Path) -> dict[str, list[int]]:
     files = sorted((run_dir / "torchrl_logs").rglob("scalars/**/*.csv"))
     assert files, "the CSV logger wrote nothing"
-    return {f.relative_to(run_dir).as_posix(): [int(line.split(",")[0]) for line in f.read_text().splitlines()]
+    return {f.relative_to(run_dir).as_posix(): [int(line.split(",")[0])
+                                                for line in f.read_text().splitlines()]
             for f in files}
 
 
+@pytest.mark.slow  # trains through the app
 def test_csv_logger_continues_without_duplicated_steps(tmp_path):
     victim, overrides = _crash_after_checkpoint(tmp_path, ["logger=csv"])
     assert max(max(steps) for steps in _scalar_steps(victim).values()) == 12  # logged past the checkpoint
@@ -59,6 +61,7 @@ def test_csv_logger_continues_without_duplicated_steps(tmp_path):
     assert read_rows(victim / "train.csv") == read_rows(unbroken / "train.csv")
 
 
+@pytest.mark.slow  # trains through the app
 def test_other_loggers_get_nothing_they_already_hold(tmp_path):
     victim, _ = _crash_after_checkpoint(tmp_path, ["logger=none"])
     cfg = resumed_config(str(victim), ["train.episodes=16"])
@@ -71,6 +74,7 @@ def test_other_loggers_get_nothing_they_already_hold(tmp_path):
     assert [int(r["episode"]) for r in read_rows(victim / "train.csv")] == list(range(1, 17))
 
 
+@pytest.mark.slow  # trains through the app
 def test_resume_errors_name_the_problem(tmp_path, capsys):
     with pytest.raises(ValueError, match="resume='outputs/nope': no such run directory"):
         resumed_config("outputs/nope")
@@ -94,9 +98,10 @@ def _app(tmp_path, *overrides):
                           capture_output=True, text=True, timeout=240)
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 @pytest.mark.parametrize("override, message", [
-    ("train.steps_per_batch=7", "damac-train: config train.steps_per_batch=7 is not allowed: it must divide the "
-                                "episode length 200"),
+    ("train.steps_per_batch=7", "damac-train: config train.steps_per_batch=7 is not allowed: it must divide "
+                                "the episode length 200"),
     ("train.no_such_key=1", "damac-train: config key train.no_such_key does not exist; train has"),
     ("env=maze", "damac-train: env=maze is not allowed: known env configs are"),
     ("algo.beta=-1", "damac-train: config algo.beta=-1.0 is not allowed"),
@@ -110,6 +115,7 @@ def test_bad_values_print_one_line_and_write_nothing(tmp_path, override, message
     assert not (tmp_path / "outputs").exists(), list((tmp_path / "outputs").rglob("*"))
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_resume_of_a_run_with_a_group_override_is_one_line(tmp_path):
     finished = tmp_path / "finished"
     run(to_run_config(compose_cfg(TINY + QUIET + ["train.episodes=4", "logger=none"])), finished)
@@ -121,6 +127,7 @@ def test_resume_of_a_run_with_a_group_override_is_one_line(tmp_path):
     assert not (tmp_path / "outputs").exists()
 
 
+@pytest.mark.slow  # trains through the app
 def test_open_room_runs_with_the_shipped_configs(tmp_path):
     cfg = to_run_config(compose_cfg(["env=open_room", "train.episodes=16", "logger=none", *QUIET]))
     assert cfg.train.steps_per_batch is None and cfg.steps_per_batch(25) == 5

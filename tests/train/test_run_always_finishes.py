@@ -45,6 +45,7 @@ def _killed_after_last_checkpoint(run_dir, monkeypatch):
     assert not any((run_dir / name).exists() for name in END_FILES)
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_resume_auto_completes_a_run_killed_after_its_last_checkpoint(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
     _killed_after_last_checkpoint(run_dir, monkeypatch)
@@ -59,6 +60,7 @@ def test_resume_auto_completes_a_run_killed_after_its_last_checkpoint(tmp_path, 
     assert again.returncode == 0 and "is finished" in again.stderr, again.stderr
 
 
+@pytest.mark.slow  # trains through the app
 def test_resume_of_the_directory_completes_it_too_and_the_end_files_are_idempotent(tmp_path, monkeypatch):
     run_dir = tmp_path / "run"
     _killed_after_last_checkpoint(run_dir, monkeypatch)
@@ -76,14 +78,17 @@ def test_resume_of_the_directory_completes_it_too_and_the_end_files_are_idempote
     assert not list(run_dir.glob(".*partial*")), "a temporary file was left behind"
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_sigterm_saves_a_checkpoint_that_resume_continues_exactly(tmp_path):
     """SIGTERM mid-run: the run checkpoints at the end of the episodes in progress and exits 143 with one
-    line; resume=auto then ends it exactly as the unbroken run (no checkpoint interval: only SIGTERM saves)."""
+    line; resume=auto then ends it exactly as the unbroken run (no checkpoint interval: only SIGTERM
+    saves)."""
     overrides = [*(o for o in RUN if not o.startswith("train.checkpoint_every")), "train.episodes=64",
                  "train.checkpoint_every=0"]
     victim = tmp_path / "victim"
     with (tmp_path / "victim.err").open("w") as err:
-        proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides, f"hydra.run.dir={victim}"],
+        proc = subprocess.Popen([sys.executable, "-m", "torchrl_damac.train", *overrides,
+                                 f"hydra.run.dir={victim}"],
                                 cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=err)
         deadline = time.time() + 240
         try:
@@ -100,7 +105,8 @@ def test_sigterm_saves_a_checkpoint_that_resume_continues_exactly(tmp_path):
                 proc.wait()
     stderr = (tmp_path / "victim.err").read_text()
     assert proc.returncode == 128 + signal.SIGTERM, stderr
-    said = [line for line in stderr.splitlines() if line.startswith("damac-train: SIGTERM: stopped after episode ")]
+    said = [line for line in stderr.splitlines()
+            if line.startswith("damac-train: SIGTERM: stopped after episode ")]
     assert len(said) == 1 and f"resume={victim}" in said[0] and "Traceback" not in stderr, stderr
     saved = torch.load(victim / "checkpoint.pt", weights_only=False)["counters"]["episodes"]
     assert 8 <= saved < 64 and saved == len(read_rows(victim / "train.csv"))

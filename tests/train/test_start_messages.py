@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from test_app import TINY, compose_cfg, read_rows
 
 from torchrl_damac.train.app import run, to_run_config
@@ -20,6 +22,7 @@ def _notes(err: str) -> list[str]:
     return [line for line in err.splitlines() if line.startswith("damac-train:")]
 
 
+@pytest.mark.slow  # trains through the app
 def test_episodes_rounded_up_to_whole_batches_are_announced(tmp_path, capsys):
     run(to_run_config(compose_cfg([*BASE, "train.episodes=9"])), tmp_path)
     notes = _notes(capsys.readouterr().err)
@@ -33,8 +36,8 @@ def test_a_run_whose_buffer_never_holds_a_batch_is_warned_at_its_start(tmp_path,
     # 8 episodes of 20 steps: 160 transitions, never the 500 of one batch
     run(to_run_config(compose_cfg([*BASE, "train.episodes=8", "train.batch_size=500"])), tmp_path)
     notes = _notes(capsys.readouterr().err)
-    assert notes == ["damac-train: warning: this run makes no update: train.batch_size=500 > the 160 transitions "
-                     "it collects"], notes
+    assert notes == ["damac-train: warning: this run makes no update: train.batch_size=500 > the 160 "
+                     "transitions it collects"], notes
     assert all(len(line) <= 110 for line in notes)
     assert read_rows(tmp_path / "train.csv")[-1]["updates"] == "0"  # as warned
 
@@ -49,10 +52,12 @@ def test_a_run_with_updates_and_whole_batches_says_nothing_and_its_banner_prints
     assert int(read_rows(tmp_path / "train.csv")[-1]["updates"]) > 0
 
 
+@pytest.mark.slow  # runs damac-figures in a subprocess
 def test_damac_figures_exits_0_when_it_succeeds(tmp_path):
     script = Path(sys.executable).with_name("damac-figures")  # the console script: sys.exit(main())
     command = ([str(script)] if script.exists() else
-               [sys.executable, "-c", "import sys; from torchrl_damac.envs.figures import main; sys.exit(main())"])
+               [sys.executable, "-c",
+                "import sys; from torchrl_damac.envs.figures import main; sys.exit(main())"])
     out = subprocess.run([*command, "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "scenarios.png").stat().st_size > 0

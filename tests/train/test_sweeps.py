@@ -11,9 +11,9 @@ from hydra import compose, initialize_config_module
 from torchrl_damac.train.app import check_overrides, method_algorithm, to_run_config
 from torchrl_damac.train.config import register_configs
 
-TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=2", "train.eval_episodes=2", "train.batch_size=16",
-        "train.buffer_size=1000", "train.steps_per_update=10", "train.checkpoint_every=2", "train.progress=false",
-        "logger=none"]
+TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=2", "train.eval_episodes=2",
+        "train.batch_size=16", "train.buffer_size=1000", "train.steps_per_update=10",
+        "train.checkpoint_every=2", "train.progress=false", "logger=none"]
 
 
 def compose_run(overrides):
@@ -73,10 +73,11 @@ def test_a_launcher_without_its_plugin_is_one_line_naming_the_extra(monkeypatch,
 
 
 def _app(run_dir, *overrides):
-    return subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"hydra.run.dir={run_dir}", "resume=auto",
-                           *TINY, *overrides], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "torchrl_damac.train", f"hydra.run.dir={run_dir}",
+                           "resume=auto", *TINY, *overrides], capture_output=True, text=True)
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_auto_resume_starts_continues_skips_and_refuses_another_run(tmp_path):
     run_dir = tmp_path / "run"
     first = _app(run_dir, "train.episodes=2")
@@ -98,6 +99,7 @@ def test_auto_resume_starts_continues_skips_and_refuses_another_run(tmp_path):
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts} == files
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_auto_resume_without_a_checkpoint_starts_again_cleanly(tmp_path):
     run_dir = tmp_path / "run"
     assert _app(run_dir, "train.episodes=2").returncode == 0
@@ -108,6 +110,7 @@ def test_auto_resume_without_a_checkpoint_starts_again_cleanly(tmp_path):
     assert (run_dir / "eval.csv").read_text() == reference  # the stale rows went, the same rows came back
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_a_finished_run_kept_without_its_checkpoint_is_skipped_not_retrained(tmp_path):
     """A sweep committed to git keeps its runs' tables and ``finished.json`` but not ``checkpoint.pt``."""
     run_dir = tmp_path / "run"
@@ -118,12 +121,14 @@ def test_a_finished_run_kept_without_its_checkpoint_is_skipped_not_retrained(tmp
     again = _app(run_dir, "train.episodes=2")
     assert again.returncode == 0 and "is finished (2 episodes" in again.stderr
     longer = _app(run_dir, "train.episodes=4")
-    assert longer.returncode == 2 and "finished run of 2 episodes kept without its checkpoint.pt" in longer.stderr
+    assert (longer.returncode == 2
+            and "finished run of 2 episodes kept without its checkpoint.pt" in longer.stderr)
     other = _app(run_dir, "train.episodes=2", "algo.beta=0")
     assert other.returncode == 2 and "holds a run with algo.beta=1.0" in other.stderr
     assert {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts} == files
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_a_run_saved_before_a_setting_existed_still_continues(tmp_path):
     """A sweep spanning releases: ``config.yaml`` written before ``train.num_seeds`` existed matches a command
     that leaves it at its default, and a command that sets it otherwise is still refused."""
@@ -138,5 +143,5 @@ def test_a_run_saved_before_a_setting_existed_still_continues(tmp_path):
     assert more.returncode == 0, more.stderr
     assert len((run_dir / "train.csv").read_text().splitlines()) == 1 + 4
     other = _app(run_dir, "train.episodes=4", "train.num_seeds=2")
-    assert other.returncode == 2 and "holds a run with train.num_seeds=1, this command has train.num_seeds=2" \
-        in other.stderr
+    assert other.returncode == 2 and (
+        "holds a run with train.num_seeds=1, this command has train.num_seeds=2" in other.stderr)

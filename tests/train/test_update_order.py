@@ -48,7 +48,8 @@ def plain_actor_step(loss, actor_opt, sample, critic_params, generator_state):
     advantage = q.gather(-1, u.unsqueeze(-1)).squeeze(-1) - (pi.detach() * q).sum(-1)
     weight = advantage + loss.beta * sample.get(("next", "agents", "lambda")).squeeze(-1)
     entropy = -(pi * log_pi).sum(-1)
-    actor_loss = -(log_pi.gather(-1, u.unsqueeze(-1)).squeeze(-1) * weight).mean() - loss.entropy_coeff * entropy.mean()
+    actor_loss = (-(log_pi.gather(-1, u.unsqueeze(-1)).squeeze(-1) * weight).mean()
+                  - loss.entropy_coeff * entropy.mean())
     actor_opt.zero_grad(set_to_none=True)
     actor_loss.backward()
     actor_opt.step()
@@ -122,9 +123,11 @@ def test_update_cycles_follow_maacs_per_step_rule(tmp_path):
         before = int(rng.integers(0, 400))
         length = int(rng.integers(0, 60))
         want = maac_cycles(before, length, envs, steps, t.steps_per_update, t.batch_size, t.buffer_size)
-        assert trainer._update_cycles_due(before, length, (envs, steps)) == want, (before, length, envs, steps)
+        assert trainer._update_cycles_due(before, length, (envs, steps)) == want, (
+            before, length, envs, steps)
     # the review's case: 8 rollouts, 10 steps a batch, 100 steps a cycle, batch 1024: a cycle crossed
     # while the buffer held fewer than 1024 transitions is skipped
-    trainer.cfg.train.batch_size, trainer.cfg.train.steps_per_update, trainer.cfg.train.buffer_size = 1024, 100, 10**6
+    (trainer.cfg.train.batch_size, trainer.cfg.train.steps_per_update,
+     trainer.cfg.train.buffer_size) = 1024, 100, 10**6
     total = sum(trainer._update_cycles_due(80 * k, 80 * k, (8, 10)) for k in range(40))
     assert total == maac_cycles(0, 0, 8, 400, 100, 1024, 10**6)

@@ -1,14 +1,14 @@
 """The methods the app trains, one module each, behind one :class:`Algorithm` interface.
 
-=========  ==========  =================================================  =========================
-name       policy      loss                                               "+ lambda" (``algo.beta``)
-=========  ==========  =================================================  =========================
-damac      off-policy  ``DAMACLoss`` on the MLP counterfactual critic     in the loss (eq. 2-3)
-maac       off-policy  ``DAMACLoss`` on the attention critic, MAAC's opts  in the loss (eq. 2-3)
-maddpg     off-policy  ``MADDPGLoss`` (discrete, straight-through Gumbel)  reward shaping (eq. 4)
-coma       on-policy   ``COMALoss`` (TD(lambda), counterfactual baseline)  reward shaping (eq. 4)
-mappo      on-policy   TorchRL's ``MAPPOLoss`` with ``MultiAgentGAE``      reward shaping (eq. 4)
-=========  ==========  =================================================  =========================
+======  ==========  ==================================================  ==========================
+name    policy      loss                                                "+ lambda" (``algo.beta``)
+======  ==========  ==================================================  ==========================
+damac   off-policy  ``DAMACLoss`` on the MLP counterfactual critic      in the loss (eq. 2-3)
+maac    off-policy  ``DAMACLoss`` on the attention critic, MAAC's opts  in the loss (eq. 2-3)
+maddpg  off-policy  ``MADDPGLoss`` (discrete, straight-through Gumbel)  reward shaping (eq. 4)
+coma    on-policy   ``COMALoss`` (TD(lambda), counterfactual baseline)  reward shaping (eq. 4)
+mappo   on-policy   TorchRL's ``MAPPOLoss`` with ``MultiAgentGAE``      reward shaping (eq. 4)
+======  ==========  ==================================================  ==========================
 
 ``build_algorithm(cfg, n_agents, obs_dim, n_actions)`` builds one from its config, without Hydra.
 """
@@ -35,9 +35,11 @@ def build_algorithm(cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int
     """The :class:`Algorithm` for ``cfg`` (its ``name`` picks the class); ``replicas`` copies side by side."""
     cls = ALGORITHMS.get(cfg.name)
     if cls is None:
-        raise ValueError(f"config algo.name={cfg.name!r} is not allowed: known algorithms are {list(ALGORITHMS)}")
+        raise ValueError(f"config algo.name={cfg.name!r} is not allowed: "
+                         f"known algorithms are {list(ALGORITHMS)}")
     if not isinstance(cfg, cls.config_class):
-        raise TypeError(f"algo.name={cfg.name!r} needs a {cls.config_class.__name__}, got {type(cfg).__name__}")
+        raise TypeError(f"algo.name={cfg.name!r} needs a {cls.config_class.__name__}, "
+                        f"got {type(cfg).__name__}")
     return cls(cfg, n_agents, obs_dim, n_actions, device, replicas=replicas)
 
 

@@ -25,7 +25,8 @@ from torchrl.objectives import LossModule
 
 from ..domain import LambdaRewardShaping
 
-__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_", "update_diagnostics"]
+__all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_",
+           "update_diagnostics"]
 
 
 @dataclass
@@ -40,7 +41,8 @@ class AlgoConfig:
     hidden: int = 128  # width of the 2 hidden layers
     depth: int = 2
     share_params: bool = False  # one actor / critic for all agents instead of one each
-    max_grad_norm: Optional[float] = None  # clip the actor's (and, unless critic_max_grad_norm, the critic's) gradient
+    # clip the actor's (and, unless critic_max_grad_norm, the critic's) gradient
+    max_grad_norm: Optional[float] = None
     critic_max_grad_norm: Optional[float] = None  # clip the critic's gradient; None: max_grad_norm
 
     def validate(self) -> None:
@@ -57,14 +59,18 @@ class AlgoConfig:
             raise ValueError(f"config algo.gamma={self.gamma!r} is not allowed: must be in [0, 1]")
         for key in ("lr_actor", "lr_critic", "hidden", "depth"):
             positive(key)
-        if not (math.isfinite(getattr(self, "entropy_coeff", 0.0)) and getattr(self, "entropy_coeff", 0.0) >= 0):
-            raise ValueError(f"config algo.entropy_coeff={self.entropy_coeff!r} is not allowed: must be finite, >= 0")
+        if not (math.isfinite(getattr(self, "entropy_coeff", 0.0))
+                and getattr(self, "entropy_coeff", 0.0) >= 0):
+            raise ValueError(f"config algo.entropy_coeff={self.entropy_coeff!r} is not allowed: "
+                             "must be finite, >= 0")
         if hasattr(self, "tau") and not 0 < self.tau <= 1:
             raise ValueError(f"config algo.tau={self.tau!r} is not allowed: must be in (0, 1]")
         for key in ("max_grad_norm", "critic_max_grad_norm"):
             if getattr(self, key) is not None and not getattr(self, key) > 0:
-                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be > 0 or null")
-        if getattr(self, "clip_per_agent", False) and self.share_params:  # the off-policy actor-critics' option
+                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: "
+                                 "must be > 0 or null")
+        # clip_per_agent: the off-policy actor-critics' option
+        if getattr(self, "clip_per_agent", False) and self.share_params:
             raise ValueError("config algo.clip_per_agent=true is not allowed with algo.share_params=true: "
                              "shared networks have no per-agent parameters to clip alone")
 
@@ -92,7 +98,8 @@ def clip_grad_norm_per_replica_(params, max_norm: float, replicas: int) -> torch
     norms = squares.sqrt()
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
     for g in grads:
-        g.mul_(scale.repeat_interleave(g.shape[0] // replicas).view(-1, *([1] * (g.ndim - 1))))  # row -> its replica's
+        # row -> its replica's
+        g.mul_(scale.repeat_interleave(g.shape[0] // replicas).view(-1, *([1] * (g.ndim - 1))))
     return norms
 
 
@@ -139,18 +146,20 @@ class Algorithm:
         from torchrl_damac.algorithms import ALGORITHMS  # the registry imports this module
 
         supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
-        return (f"seeds side by side are supported for algo.name in {supported}, not {cls.config_class.name!r} "
+        return (f"seeds side by side are supported for algo.name in {supported}, "
+                f"not {cls.config_class.name!r} "
                 f"({cls.no_replicas_reason}): run one process per seed (train.num_seeds=1)")
 
-    def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu", replicas: int = 1):
+    def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu",
+                 replicas: int = 1):
         cfg.validate()
         refusal = self.replicas_refusal(replicas)
         if refusal:
             raise ValueError(f"config train.num_seeds={replicas} is not allowed: {refusal}")
         if replicas != 1 and cfg.share_params:
             raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
-                             "replicas need per-agent networks (one network for all agents has no replica rows); "
-                             "use train.num_seeds=1")
+                             "replicas need per-agent networks (one network for all agents has no replica "
+                             "rows); use train.num_seeds=1")
         self.replicas = int(replicas)
         self.cfg = cfg
         self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions
@@ -181,7 +190,8 @@ class Algorithm:
         self.env_steps = int(env_steps)
 
     def state_dict(self) -> dict:
-        return {"loss": self.loss.state_dict(), "optimisers": {k: o.state_dict() for k, o in self.optimisers.items()},
+        return {"loss": self.loss.state_dict(),
+                "optimisers": {k: o.state_dict() for k, o in self.optimisers.items()},
                 "extra": self._extra_state()}
 
     def load_state_dict(self, state: dict) -> None:
@@ -204,9 +214,11 @@ class Algorithm:
             params = getattr(self.loss, f"{name}_params", None)
             if params is not None:
                 networks[name] = sum(p.numel() for p in params.values(True, True))  # parameters and buffers
-        return {"algorithm": self.title or self.cfg.name, "learns": "on-policy" if self.on_policy else "off-policy",
+        return {"algorithm": self.title or self.cfg.name,
+                "learns": "on-policy" if self.on_policy else "off-policy",
                 "loss": type(self.loss).__name__, "networks": networks, "optimisers": sorted(self.optimisers),
-                "lambda": "in the loss" if self.lambda_through_loss else "reward shaping r + beta * lambda(o')",
+                "lambda": ("in the loss" if self.lambda_through_loss
+                           else "reward shaping r + beta * lambda(o')"),
                 "beta": float(self.cfg.beta), "schedule": self.schedule()}
 
     def schedule(self) -> str:
@@ -267,7 +279,8 @@ class OffPolicyActorCritic(Algorithm):
         self.optimisers = self.make_optimisers()
         from ..objectives.utils import ForeachSoftUpdate
 
-        self.target_updater = ForeachSoftUpdate(self.loss, tau=cfg.tau)  # TorchRL's SoftUpdate, one fused lerp
+        # TorchRL's SoftUpdate, one fused lerp
+        self.target_updater = ForeachSoftUpdate(self.loss, tau=cfg.tau)
 
     def make_optimisers(self) -> dict:
         """Adam for the policies and for the critics (the paper: lr 1e-3 each)."""
@@ -289,10 +302,11 @@ class OffPolicyActorCritic(Algorithm):
         self._step("critic", loss_qvalue, self.loss.qvalue_network_params.values(True, True),
                    self.critic_max_grad_norm, self._clip_critic_per_agent)
         loss_actor, actor_meta = self.loss.actor_loss(sample)
-        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True), self.cfg.max_grad_norm,
-                   getattr(self.cfg, "clip_per_agent", False))
+        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True),
+                   self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
         self.target_updater.step()
-        # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per logged episode
+        # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per
+        # logged episode
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
         return {**out, **update_diagnostics(critic_meta, actor_meta, lambda x: x.mean(), lambda x: x.std())}
 
@@ -312,7 +326,8 @@ class OffPolicyActorCritic(Algorithm):
                    self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
         self.target_updater.step()
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
-        return {**out, **update_diagnostics(critic_meta, actor_meta, per_replica, lambda x: x.reshape(R, -1).std(1))}
+        return {**out, **update_diagnostics(critic_meta, actor_meta, per_replica,
+                                            lambda x: x.reshape(R, -1).std(1))}
 
 
 def update_diagnostics(critic_meta: dict, actor_meta: dict, mean, std) -> dict:

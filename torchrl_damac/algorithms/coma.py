@@ -50,7 +50,8 @@ class ComaConfig(AlgoConfig):
             raise ValueError(f"config algo.lmbda={self.lmbda!r} is not allowed: must be in [0, 1]")
         for key in ("epsilon_start", "epsilon_finish"):
             if not 0 <= getattr(self, key) <= 1:
-                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be in [0, 1]")
+                raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: "
+                                 "must be in [0, 1]")
         for key in ("epsilon_anneal_steps", "critic_epochs", "critic_minibatches", "target_update_interval"):
             if getattr(self, key) < 1:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be >= 1")
@@ -77,9 +78,12 @@ class Coma(Algorithm):
         self._mixing = self.actor.module[0].module[1]
         self.loss = COMALoss(self.actor, make_critic(n_agents, obs_dim, n_actions, **net), gamma=cfg.gamma,
                              lmbda=cfg.lmbda, entropy_coeff=cfg.entropy_coeff,
-                             **({"reduction": "none"} if replicas > 1 else {}))  # reduced per replica in update
-        self.optimisers = {"actor": self._adam(self.loss.actor_network_params.values(True, True), cfg.lr_actor),
-                           "critic": self._adam(self.loss.qvalue_network_params.values(True, True), cfg.lr_critic)}
+                             # reduced per replica in update
+                             **({"reduction": "none"} if replicas > 1 else {}))
+        self.optimisers = {"actor": self._adam(self.loss.actor_network_params.values(True, True),
+                                               cfg.lr_actor),
+                           "critic": self._adam(self.loss.qvalue_network_params.values(True, True),
+                                                cfg.lr_critic)}
         # TorchRL's HardUpdate copies when its own counter, counting calls from 0, equals the interval, so
         # interval K would copy at calls K+1, 2K+2, ... (1: every second call) and its counter is not in the
         # checkpoint. Interval 0 copies on every call: update() calls it when critic_steps % K == 0, so the
@@ -89,8 +93,9 @@ class Coma(Algorithm):
 
     def schedule(self) -> str:
         c = self.cfg
-        return (f"each batch of env.num_envs whole episodes, once: {c.critic_epochs} x {c.critic_minibatches} "
-                f"critic steps, then 1 policy step; target copy every {c.target_update_interval} critic steps")
+        return (f"each batch of env.num_envs whole episodes, once: {c.critic_epochs} x "
+                f"{c.critic_minibatches} critic steps, then 1 policy step; target copy every "
+                f"{c.target_update_interval} critic steps")
 
     def epsilon(self, env_steps: int) -> float:
         c = self.cfg
@@ -135,12 +140,14 @@ class Coma(Algorithm):
                 critic_diagnostics.append(update_diagnostics(meta, {}, per_replica, spread))
         loss_actor, actor_meta = self.loss.actor_loss(flat)
         loss_actor = per_replica(loss_actor)
-        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True), c.max_grad_norm)
+        self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
+                   c.max_grad_norm)
         # tensors on the device, 0-d ([R] for replicas), read once per logged episode by the Trainer
         critic = {k: torch.stack([d[k] for d in critic_diagnostics]).mean(0) for k in critic_diagnostics[0]}
         return {"gradient_steps": len(losses_q) + 1, "loss_actor": loss_actor.detach(),
                 "loss_qvalue": torch.stack(losses_q).mean(0), **critic,
-                **update_diagnostics({}, actor_meta, per_replica, spread), "epsilon": float(self._mixing.epsilon)}
+                **update_diagnostics({}, actor_meta, per_replica, spread),
+                "epsilon": float(self._mixing.epsilon)}
 
     def _extra_state(self) -> dict:
         return {**super()._extra_state(), "critic_steps": self.critic_steps}

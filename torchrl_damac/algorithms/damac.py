@@ -40,9 +40,11 @@ class DamacConfig(AlgoConfig):
     def validate(self) -> None:
         super().validate()
         if self.lambda_reading not in ("next", "current"):
-            raise ValueError(f"config algo.lambda_reading={self.lambda_reading!r} is not allowed: next or current")
+            raise ValueError(f"config algo.lambda_reading={self.lambda_reading!r} is not allowed: "
+                             "next or current")
         if self.precision not in PRECISIONS:
-            raise ValueError(f"config algo.precision={self.precision!r} is not allowed: {' or '.join(PRECISIONS)}")
+            raise ValueError(f"config algo.precision={self.precision!r} is not allowed: "
+                             f"{' or '.join(PRECISIONS)}")
 
 
 class Damac(OffPolicyActorCritic):
@@ -78,4 +80,5 @@ class Damac(OffPolicyActorCritic):
         return DAMACLoss(actor, self._build_critic(), beta=c.beta, lambda_reading=c.lambda_reading,
                          lambda_in_actor=c.lambda_in_actor, entropy_coeff=c.entropy_coeff,
                          entropy_in_target=c.entropy_in_target, **self._loss_options(),
-                         **({"reduction": "none"} if self.replicas > 1 else {}))  # reduced per replica in update
+                         # reduced per replica in update
+                         **({"reduction": "none"} if self.replicas > 1 else {}))

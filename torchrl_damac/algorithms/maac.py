@@ -63,7 +63,8 @@ class MaacConfig(DamacConfig):
     def validate(self) -> None:
         super().validate()
         if self.hidden % self.heads:
-            raise ValueError(f"config algo.heads={self.heads} is not allowed: it must divide algo.hidden={self.hidden}")
+            raise ValueError(f"config algo.heads={self.heads} is not allowed: "
+                             f"it must divide algo.hidden={self.hidden}")
         for key in ("attention_reg_coeff", "logits_reg_coeff", "critic_weight_decay"):
             if getattr(self, key) < 0:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: must be >= 0")
@@ -83,7 +84,8 @@ class Maac(Damac):
                                      **({"replicas": self.replicas} if self.replicas > 1 else {}))
 
     def _loss_options(self) -> dict:
-        return {"attention_reg_coeff": self.cfg.attention_reg_coeff, "logits_reg_coeff": self.cfg.logits_reg_coeff}
+        return {"attention_reg_coeff": self.cfg.attention_reg_coeff,
+                "logits_reg_coeff": self.cfg.logits_reg_coeff}
 
     def _critic_weight_decay(self) -> float:
         return self.cfg.critic_weight_decay

@@ -42,7 +42,8 @@ class MaddpgConfig(AlgoConfig):
     def validate(self) -> None:
         super().validate()
         if self.logits_reg_coeff < 0:
-            raise ValueError(f"config algo.logits_reg_coeff={self.logits_reg_coeff!r} is not allowed: must be >= 0")
+            raise ValueError(f"config algo.logits_reg_coeff={self.logits_reg_coeff!r} is not allowed: "
+                             "must be >= 0")
         if not self.temperature > 0:
             raise ValueError(f"config algo.temperature={self.temperature!r} is not allowed: must be > 0")
 

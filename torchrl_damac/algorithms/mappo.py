@@ -97,7 +97,8 @@ class AgentSpecificState(nn.Module):
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         *batch, n, o = observation.shape
         if n != self.n_agents:
-            raise ValueError(f"observation must have shape [*B, {self.n_agents}, obs_dim], got {list(observation.shape)}")
+            raise ValueError(f"observation must have shape [*B, {self.n_agents}, obs_dim], "
+                             f"got {list(observation.shape)}")
         joint = observation.reshape(*batch, 1, n * o).expand(*batch, n, n * o)
         if not self.agent_specific:
             return joint
@@ -139,18 +140,20 @@ class Mappo(Algorithm):
     config_class = MappoConfig
     on_policy = True
     title = "MAPPO"
-    no_replicas_reason = ("TorchRL's MAPPOLoss normalises the advantage and averages over the whole batch, and "
-                          "its centralised value network has no replica dimension")
+    no_replicas_reason = ("TorchRL's MAPPOLoss normalises the advantage and averages over the whole batch, "
+                          "and its centralised value network has no replica dimension")
 
     def __init__(self, cfg: MappoConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
-        self.actor = make_actor(n_agents, obs_dim, n_actions, share_params=cfg.share_params, num_cells=cfg.hidden,
-                                depth=cfg.depth, device=self.device)
-        critic = make_centralised_value(n_agents, obs_dim, num_cells=cfg.hidden, depth=cfg.depth, device=self.device,
-                                        value=cfg.value, share_params=cfg.share_params)
-        self.loss = MAPPOLoss(self.actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coeff,
-                              critic_coeff=cfg.critic_coeff, normalize_advantage=True)
-        # per_agent: each agent's own reward [*B, n, 1]; team: the mean reward [*B, 1], broadcast by MultiAgentGAE
+        self.actor = make_actor(n_agents, obs_dim, n_actions, share_params=cfg.share_params,
+                                num_cells=cfg.hidden, depth=cfg.depth, device=self.device)
+        critic = make_centralised_value(n_agents, obs_dim, num_cells=cfg.hidden, depth=cfg.depth,
+                                        device=self.device, value=cfg.value, share_params=cfg.share_params)
+        self.loss = MAPPOLoss(self.actor, critic, clip_epsilon=cfg.clip_epsilon,
+                              entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
+                              normalize_advantage=True)
+        # per_agent: each agent's own reward [*B, n, 1]; team: the mean reward [*B, 1], broadcast by
+        # MultiAgentGAE
         self.reward_key = TEAM_REWARD_KEY if cfg.value == "team" else ("agents", "reward")
         self.loss.set_keys(reward=self.reward_key, action=("agents", "action"),
                            sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
@@ -177,7 +180,8 @@ class Mappo(Algorithm):
         with torch.no_grad():
             advantage, target = batch.get("advantage"), batch.get("value_target")
             stats = {"advantage": advantage.mean(), "advantage_abs": advantage.abs().mean(),
-                     "advantage_std": advantage.std(), "value_mean": (target - advantage).mean(),  # GAE: target = A + V
+                     "advantage_std": advantage.std(),
+                     "value_mean": (target - advantage).mean(),  # GAE: target = A + V
                      "target_mean": target.mean()}
         flat = batch.reshape(-1)
         params = list(self.loss.parameters())
@@ -187,7 +191,8 @@ class Mappo(Algorithm):
                 out = self.loss(flat[index])
                 total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self._step("actor_critic", total, params, c.max_grad_norm)
-                logs.append(torch.stack([out[k].detach() for k in ("loss_objective", "loss_critic", "entropy")]))
+                logs.append(torch.stack([out[k].detach()
+                                         for k in ("loss_objective", "loss_critic", "entropy")]))
         means = torch.stack(logs).mean(0)  # on the device; read once per logged episode by the Trainer
-        return {"gradient_steps": len(logs), "loss_actor": means[0], "loss_qvalue": means[1], "entropy": means[2],
-                **stats}
+        return {"gradient_steps": len(logs), "loss_actor": means[0], "loss_qvalue": means[1],
+                "entropy": means[2], **stats}

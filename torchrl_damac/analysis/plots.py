@@ -90,7 +90,8 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
     norm = LogNorm(vmin=1.0, vmax=max(vmax, 1.0 + 1e-9))
     cmap = plt.get_cmap("viridis").with_extremes(bad="#f5f5f0")  # never visited: the floor colour
     width = (x1 - x0) / (y1 - y0)
-    fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 1.3, 3.3), squeeze=False)
+    fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 1.3, 3.3),
+                             squeeze=False)
     image = None
     for ax, hist, label in zip(axes[0], hists, labels):
         image = ax.imshow(np.ma.masked_less(hist, 1.0), origin="lower", extent=(x0, x1, y0, y1), cmap=cmap,
@@ -103,7 +104,8 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(label, fontsize=8)
-    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, pad=0.02).set_label("visits per cell (log scale)", fontsize=7)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, pad=0.02).set_label(
+        "visits per cell (log scale)", fontsize=7)
     handles = [Line2D([], [], color="#2b7bba", ls="--", label="spawn area"),
                Line2D([], [], color="#2e9e44", label="goal area")]
     axes[0][0].legend(handles=handles, loc="lower left", fontsize=6, framealpha=0.8)

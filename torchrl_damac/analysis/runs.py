@@ -142,8 +142,8 @@ def read_run(path) -> Run:
 
 
 def _train_wall_time(path: Path, episodes: np.ndarray) -> np.ndarray | None:
-    """``[K]`` train.csv's (or train.csv.gz's) ``wall_time`` of the last training episode at or before each evaluation episode
-    (0 before the first); None without a train.csv that has the column."""
+    """``[K]`` train.csv's (or train.csv.gz's) ``wall_time`` of the last training episode at or before
+    each evaluation episode (0 before the first); None without a train.csv that has the column."""
     if (path / "train.csv").exists():
         rows = _read_csv(path / "train.csv")
     elif (path / "train.csv.gz").exists():  # as benchmarks/keep_runs.py commits it

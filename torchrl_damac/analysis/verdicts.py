@@ -133,7 +133,8 @@ def paper_claims(methods: Iterable[str], headline_seeds: int = 10) -> list[Claim
         claims += [Claim("DAMAC over the baselines", damac, b) for b in BASELINE_TITLES if b in methods]
         if damac_beta0 in methods:
             claims.append(Claim("beta = 1 over beta = 0", damac, damac_beta0, headline_seeds))
-        others = sorted((m for m in methods if _beta_of(m) not in (None, 0.0, 1.0) and _same_variant(damac, m)),
+        others = sorted((m for m in methods
+                         if _beta_of(m) not in (None, 0.0, 1.0) and _same_variant(damac, m)),
                         key=_beta_of)
         claims += [Claim("Table III: beta = 1 over other betas", damac, m) for m in others]
     for title in BASELINE_TITLES:
@@ -175,7 +176,8 @@ def decide(schedules: Mapping[str, Sequence[Run]], metrics: Sequence[Metric] = M
             for claim in paper_claims(cells, headline_seeds):
                 x_runs, y_runs = tuple(cells[claim.x]), tuple(cells[claim.y])
                 for metric in metrics:
-                    c = compare([metric.score(r) for r in x_runs], [metric.score(r) for r in y_runs], reps=reps)
+                    c = compare([metric.score(r) for r in x_runs], [metric.score(r) for r in y_runs],
+                                reps=reps)
                     results.append(ClaimResult(scenario, schedule, claim, metric, x_runs, y_runs, c,
                                                verdict(c, min_n=claim.min_seeds)))
     return results

@@ -1,11 +1,12 @@
 """MAAC's attention critic (Iqbal and Sha, ICML 2019) with the counterfactual critic's contract.
 
 For agent i, with e_j = f_j(o_j, u_j) the encoding of agent j's observation and action and
-s_i = g_i(o_i) the encoding of agent i's observation alone:
+s_i = g_i(o_i) the encoding of agent i's observation alone::
 
-    x_i = sum_{j != i} softmax_j(q_i . k_j / sqrt(d)) v_j,   q_i = W_q s_i, k_j = W_k e_j, v_j = leaky(W_v e_j + b_v)
+    x_i = sum_{j != i} softmax_j(q_i . k_j / sqrt(d)) v_j,
+    q_i = W_q s_i, k_j = W_k e_j, v_j = leaky(W_v e_j + b_v)
 
-per attention head (the heads' ``x_i`` are concatenated), and
+per attention head (the heads' ``x_i`` are concatenated), and::
 
     Q[b, i, u] = Q_i(o, (u, u_-i)) = h_i([s_i | x_i])[u].
 
@@ -53,23 +54,26 @@ _BN_EPS = 1e-5  # torch.nn.BatchNorm1d's default
 
 
 def _feature_major(x: torch.Tensor, replicas: int) -> torch.Tensor:
-    """``[*B, n, f]`` whose flattened batch is R replica-major blocks -> ``[R*n, f, M/R]``: row ``r*n + i`` holds
-    replica r's agent i, features by samples (the layout every layer of the critic computes in)."""
+    """``[*B, n, f]`` whose flattened batch is R replica-major blocks -> ``[R*n, f, M/R]``: row
+    ``r*n + i`` holds replica r's agent i, features by samples (the layout every layer of the critic
+    computes in)."""
     n, f = x.shape[-2:]
     blocks = split_replicas(x.reshape(-1, n, f), replicas)  # [R, M/R, n, f]
     return blocks.permute(0, 2, 3, 1).reshape(replicas * n, f, -1)
 
 
 def _standardise(h: torch.Tensor) -> torch.Tensor:
-    """BatchNorm1d(affine=False) in train mode on ``h`` ``[R*n, f, b]``: ``(h - mean_b h) / sqrt(var_b h + 1e-5)``
-    per replica, agent and feature, over that replica's samples."""
+    """BatchNorm1d(affine=False) in train mode on ``h`` ``[R*n, f, b]``:
+    ``(h - mean_b h) / sqrt(var_b h + 1e-5)`` per replica, agent and feature, over that replica's
+    samples."""
     centred = h - h.mean(-1, keepdim=True)
     var = centred.square().mean(-1, keepdim=True)  # two passes: 10x faster than torch.var's on CPU here
     return centred * torch.rsqrt(var + _BN_EPS)
 
 
 def _transposed(m: torch.Tensor) -> bool:
-    """Whether the matrices of ``m`` ``[batch, rows, cols]`` are stored column by column (a transposed view)."""
+    """Whether the matrices of ``m`` ``[batch, rows, cols]`` are stored column by column (a transposed
+    view)."""
     return m.shape[-1] > 1 and m.stride(-1) != 1 and m.stride(-2) == 1
 
 
@@ -146,7 +150,8 @@ def _attends_by_broadcast(replicas: int, n_agents: int, width: int, batch: int) 
     return replicas * n_agents * n_agents * width * batch <= _BROADCAST_MAX_ELEMENTS
 
 
-def _attend_broadcast(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _attend_broadcast(queries: torch.Tensor, keys: torch.Tensor,
+                      values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Attention over the other agents as broadcast elementwise products (few agents).
 
     Args:
@@ -191,7 +196,8 @@ def _softmax_rows(x: torch.Tensor) -> torch.Tensor:
     return e / e.sum(-1, keepdim=True)
 
 
-def _attend_bmm(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor, heads: int) -> tuple[torch.Tensor, torch.Tensor]:
+def _attend_bmm(queries: torch.Tensor, keys: torch.Tensor, values: torch.Tensor,
+                heads: int) -> tuple[torch.Tensor, torch.Tensor]:
     """Attention over the other agents as one small matrix product per replica, sample and head (many agents).
 
     Args:
@@ -301,7 +307,8 @@ class AttentionCritic(nn.Module):
         self.replicas = _check_positive_int("replicas", replicas)
         self.n_agents = _check_positive_int("n_agents", n_agents)
         if n_agents < 2:
-            raise ValueError(f"n_agents must be >= 2 for an attention critic (agents attend to the others), got {n_agents}")
+            raise ValueError("n_agents must be >= 2 for an attention critic (agents attend to the others), "
+                             f"got {n_agents}")
         self.obs_dim = _check_positive_int("obs_dim", obs_dim)
         self.n_actions = _check_positive_int("n_actions", n_actions)
         hidden = _check_positive_int("num_cells", num_cells)
@@ -343,7 +350,8 @@ class AttentionCritic(nn.Module):
         broadcast = _attends_by_broadcast(R, n, heads * d, b)
         # [R*n, H, b], or for the small bmm's written sample-major ([R*n, b, H], the GEMM's transpose)
         queries, keys, values = (_shared_linear(layer, x, R, n, sample_major=not broadcast)
-                                 for layer, x in ((self.query, own), (self.key, encoded), (self.value, encoded)))
+                                 for layer, x in ((self.query, own), (self.key, encoded),
+                                                  (self.value, encoded)))
         values = F.leaky_relu_(values)
         if broadcast:
             shape = (R, n, heads, d, b)

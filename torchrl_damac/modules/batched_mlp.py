@@ -85,12 +85,14 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
 
     def __init__(self, *args, compute_dtype: torch.dtype | None = None, replicas: int = 1, **kwargs):
         if compute_dtype not in (None, torch.float32, torch.bfloat16):
-            raise ValueError(f"compute_dtype must be None, torch.float32 or torch.bfloat16, got {compute_dtype!r}")
+            raise ValueError("compute_dtype must be None, torch.float32 or torch.bfloat16, "
+                             f"got {compute_dtype!r}")
         if not isinstance(replicas, int) or isinstance(replicas, bool) or replicas < 1:
             raise ValueError(f"replicas must be an integer >= 1, got {replicas!r}")
         if replicas > 1:
             if kwargs.get("share_params") or kwargs.get("centralized"):
-                raise ValueError("replicas > 1 needs per-agent networks (share_params=False, centralized=False)")
+                raise ValueError("replicas > 1 needs per-agent networks "
+                                 "(share_params=False, centralized=False)")
             n_agents = kwargs.pop("n_agents")
             kwargs["n_agents"] = replicas * n_agents  # R*n parameter rows, each initialised independently
         super().__init__(*args, **kwargs)
@@ -128,7 +130,8 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
         if x.ndim < 2 or x.shape[-2] != self.agents_per_replica:
             raise ValueError(
-                f"Multi-agent network expected input with shape[-2]={self.agents_per_replica}, got {list(x.shape)}"
+                f"Multi-agent network expected input with shape[-2]={self.agents_per_replica}, "
+                f"got {list(x.shape)}"
             )
         *batch, n, n_in = x.shape
         if self.replicas > 1:
@@ -145,7 +148,8 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         *batch, n, n_in = x.shape
         R = self.replicas
         h = split_replicas(x.reshape(-1, n, n_in), R)  # [R, M/R, n, in]
-        h = h.permute(0, 2, 3, 1).reshape(R * n, n_in, -1)  # [R*n, in, M/R]: row r*n + i is replica r's agent i
+        # [R*n, in, M/R]: row r*n + i is replica r's agent i
+        h = h.permute(0, 2, 3, 1).reshape(R * n, n_in, -1)
         if self.compute_dtype is not None:
             h = h.to(self.compute_dtype)
         with bf16_gemms(self.compute_dtype, x.device):
@@ -156,8 +160,10 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
 
 
 def split_replicas(x: torch.Tensor, replicas: int) -> torch.Tensor:
-    """``x`` ``[M, ...]`` as ``[R, M/R, ...]`` (its R replica-major blocks), or a ``ValueError`` if R does not divide M."""
+    """``x`` ``[M, ...]`` as ``[R, M/R, ...]`` (its R replica-major blocks), or a ``ValueError`` if R
+    does not divide M."""
     if x.shape[0] % replicas:
-        raise ValueError(f"a batch of {x.shape[0]} rows does not split into {replicas} replicas (train.num_seeds): "
-                         "the batch must hold the same number of rows for every replica, replica-major")
+        raise ValueError(f"a batch of {x.shape[0]} rows does not split into {replicas} replicas "
+                         "(train.num_seeds): the batch must hold the same number of rows for every replica, "
+                         "replica-major")
     return x.reshape(replicas, x.shape[0] // replicas, *x.shape[1:])

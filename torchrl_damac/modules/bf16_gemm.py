@@ -68,7 +68,8 @@ class Bf16GemmsViaFloat32(TorchFunctionMode):
         return func(*args, **kwargs)
 
 
-def bf16_gemms(dtype: torch.dtype | None, device: torch.device | str | None) -> contextlib.AbstractContextManager:
+def bf16_gemms(dtype: torch.dtype | None,
+               device: torch.device | str | None) -> contextlib.AbstractContextManager:
     """The context for a forward computing in ``dtype`` on ``device``.
 
     :class:`Bf16GemmsViaFloat32` for bfloat16 on a CPU without bfloat16 GEMMs (see

@@ -1,6 +1,6 @@
 """The counterfactual critic of DAMAC (paper section IV, eq. 2-3).
 
-For each agent i the critic ``Q_i(o, u_-i)`` returns one value per own action ``u``:
+For each agent i the critic ``Q_i(o, u_-i)`` returns one value per own action ``u``::
 
     Q[b, i, u] = Q_i(o, (u, u_-i))
 
@@ -86,7 +86,8 @@ class CounterfactualCritic(nn.Module):
         compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the per-agent MLP's GEMMs and
             activations (float32 parameters and output; see :class:`BatchedMultiAgentMLP`).
         replicas: independent copies of the critics side by side (``train.num_seeds``): the batch is
-            replica-major and replica r's critic reads only replica r's rows (see :class:`BatchedMultiAgentMLP`).
+            replica-major and replica r's critic reads only replica r's rows (see
+            :class:`BatchedMultiAgentMLP`).
 
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64) -> [*B, n, A] float`` with
@@ -186,7 +187,8 @@ class CounterfactualCritic(nn.Module):
         # W1_obs[r, i] o_r for every replica and agent: one bmm [R, n*H, n*o] @ [R, n*o, M/R] -> [R*n, H, M/R]
         w_obs = weight[..., :joint].reshape(R, n * hidden, joint)
         obs_part = torch.bmm(w_obs, joint_obs.transpose(1, 2)).view(R * n, hidden, -1)
-        one_hot = split_replicas(F.one_hot(action.reshape(-1, n).long(), n_actions).to(dtype), R)  # [R, M/R, n, A]
+        # [R, M/R, n, A]
+        one_hot = split_replicas(F.one_hot(action.reshape(-1, n).long(), n_actions).to(dtype), R)
         others = torch.ones(n, n, 1, 1, dtype=dtype, device=observation.device)
         others[torch.arange(n), torch.arange(n)] = 0.0  # others[i, j] = 1 if j != i
         # a_-i per replica, feature-major: [R, n(i), n(j)*A, M/R] -> [R*n, n*A, M/R]

@@ -24,8 +24,8 @@ class MADDPGCritic(nn.Module):
         ``forward(observation [*B, n, o], joint_action [*B, n, n*A]) -> [*B, n, 1]``.
     """
 
-    def __init__(self, n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128, depth: int = 2,
-                 device: torch.device | str = "cpu", replicas: int = 1):
+    def __init__(self, n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128,
+                 depth: int = 2, device: torch.device | str = "cpu", replicas: int = 1):
         super().__init__()
         self.n_agents = _check_positive_int("n_agents", n_agents)
         self.obs_dim = _check_positive_int("obs_dim", obs_dim)
@@ -40,18 +40,22 @@ class MADDPGCritic(nn.Module):
     def forward(self, observation: torch.Tensor, joint_action: torch.Tensor) -> torch.Tensor:
         *batch, n, o = observation.shape
         if (n, o) != (self.n_agents, self.obs_dim):
-            raise ValueError(f"observation must have shape [*B, {self.n_agents}, {self.obs_dim}], got {list(observation.shape)}")
+            raise ValueError(f"observation must have shape [*B, {self.n_agents}, {self.obs_dim}], "
+                             f"got {list(observation.shape)}")
         if tuple(joint_action.shape) != (*batch, n, n * self.n_actions):
-            raise ValueError(f"joint_action must have shape {[*batch, n, n * self.n_actions]} (row i: the joint "
-                             f"one-hot action for agent i's critic), got {list(joint_action.shape)}")
+            raise ValueError(f"joint_action must have shape {[*batch, n, n * self.n_actions]} "
+                             "(row i: the joint one-hot action for agent i's critic), "
+                             f"got {list(joint_action.shape)}")
         joint_obs = observation.reshape(*batch, 1, n * o).expand(*batch, n, n * o)
         return self.mlp(torch.cat((joint_obs, joint_action), -1))  # [*B, n, 1]
 
 
-def make_maddpg_critic(n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128, depth: int = 2,
-                       device: torch.device | str = "cpu", group: str = "agents", replicas: int = 1) -> TensorDictModule:
+def make_maddpg_critic(n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128,
+                       depth: int = 2, device: torch.device | str = "cpu", group: str = "agents",
+                       replicas: int = 1) -> TensorDictModule:
     """:class:`MADDPGCritic` reading ``(group, "observation")`` and ``(group, "joint_action")``, writing
-    ``(group, "state_action_value")`` ``[*B, n, 1]`` (the ``qvalue_network`` of :class:`~torchrl_damac.objectives.MADDPGLoss`).
+    ``(group, "state_action_value")`` ``[*B, n, 1]`` (the ``qvalue_network`` of
+    :class:`~torchrl_damac.objectives.MADDPGLoss`).
     ``replicas=R``: R independent copies side by side, on a replica-major batch (see
     :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`)."""
     critic = MADDPGCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, depth=depth, device=device,

@@ -85,7 +85,8 @@ class COMALoss(LossModule):
             value_target: ``G_t`` ``[*B, n, 1]`` (written by :meth:`compute_value_target`).
                 Defaults to ``("agents", "value_target")``.
             reward: under ``"next"``, ``[*B, n, 1]``. Defaults to ``("agents", "reward")``.
-            done, terminated: under ``"next"``, ``[*B, 1]`` or ``[*B, n, 1]``. Default to ``"done"``, ``"terminated"``.
+            done, terminated: under ``"next"``, ``[*B, 1]`` or ``[*B, n, 1]``. Default to ``"done"``,
+                ``"terminated"``.
         """
 
         action: NestedKey = ("agents", "action")
@@ -108,7 +109,8 @@ class COMALoss(LossModule):
     target_qvalue_network_params: TensorDictParams
 
     def __init__(self, actor_network: ProbabilisticTensorDictSequential, qvalue_network: TensorDictModule, *,
-                 gamma: float = 0.99, lmbda: float = 0.8, entropy_coeff: float = 0.0, reduction: str = "mean"):
+                 gamma: float = 0.99, lmbda: float = 0.8, entropy_coeff: float = 0.0,
+                 reduction: str = "mean"):
         _check_coeff("entropy_coeff", entropy_coeff)
         if reduction not in ("mean", "none"):
             raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}")
@@ -142,12 +144,14 @@ class COMALoss(LossModule):
     def _log_pi(self, td: TensorDictBase) -> torch.Tensor:
         """``log pi`` ``[*B, n, A]`` of the current policy."""
         with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
-            logits = self.actor_network(td.select(*self.actor_network.in_keys, strict=False)).get(self.tensor_keys.logits)
+            logits = self.actor_network(td.select(*self.actor_network.in_keys, strict=False)).get(
+                self.tensor_keys.logits)
         return torch.log_softmax(logits, -1)
 
     def _q(self, td: TensorDictBase, action: torch.Tensor, params) -> torch.Tensor:
         """``Q_i(o, (., u_-i))`` ``[*B, n, A]`` for actions ``[*B, n]``."""
-        critic_td = td.select(*[k for k in self.qvalue_network.in_keys if k != self.tensor_keys.action], strict=False)
+        critic_td = td.select(*[k for k in self.qvalue_network.in_keys if k != self.tensor_keys.action],
+                              strict=False)
         critic_td.set(self.tensor_keys.action, action)
         with params.to_module(self.qvalue_network, preserve_module_state=False):
             return self.qvalue_network(critic_td).get(self.tensor_keys.action_value)

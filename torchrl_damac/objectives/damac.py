@@ -420,8 +420,9 @@ class DAMACLoss(LossModule):
         if self.attention_reg_coeff:
             logits = critic_out.get(keys.attention_logits, None)  # [*B, n, heads, n], 0 for j = i
             if logits is None:
-                raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the critic to "
-                               f"write {keys.attention_logits} (an attention critic: make_attention_critic)")
+                raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the critic "
+                               f"to write {keys.attention_logits} "
+                               "(an attention critic: make_attention_critic)")
             scale = self._attention_logit_scale
             if scale is None:
                 raise KeyError(f"DAMACLoss(attention_reg_coeff={self.attention_reg_coeff}) needs the "

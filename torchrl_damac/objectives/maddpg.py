@@ -75,8 +75,10 @@ class MADDPGLoss(LossModule):
         Attributes:
             action: int64 ``[*B, n]``. Defaults to ``("agents", "action")``.
             logits: the actor's output ``[*B, n, A]``. Defaults to ``("agents", "logits")``.
-            joint_action: the critic's action input ``[*B, n, n*A]``. Defaults to ``("agents", "joint_action")``.
-            state_action_value: the critic's output ``[*B, n, 1]``. Defaults to ``("agents", "state_action_value")``.
+            joint_action: the critic's action input ``[*B, n, n*A]``. Defaults to
+                ``("agents", "joint_action")``.
+            state_action_value: the critic's output ``[*B, n, 1]``. Defaults to
+                ``("agents", "state_action_value")``.
             reward: under ``"next"``, ``[*B, n, 1]``. Defaults to ``("agents", "reward")``.
             done, terminated: under ``"next"``, ``[*B, 1]`` or ``[*B, n, 1]``; only ``terminated`` stops
                 the bootstrap. Default to ``"done"`` and ``"terminated"``.
@@ -120,7 +122,8 @@ class MADDPGLoss(LossModule):
     def in_keys(self):
         """What a batch must hold: observations (root and ``"next"``), actions, rewards and flags."""
         keys = self.tensor_keys
-        obs = [k for k in (*self.actor_network.in_keys, *self.qvalue_network.in_keys) if k != keys.joint_action]
+        obs = [k for k in (*self.actor_network.in_keys, *self.qvalue_network.in_keys)
+               if k != keys.joint_action]
         nested = [unravel_key(("next", k)) for k in (*obs, keys.reward, keys.done, keys.terminated)]
         return list(dict.fromkeys([*obs, keys.action, *nested]))
 
@@ -131,7 +134,8 @@ class MADDPGLoss(LossModule):
     # ----------------------------------------------------------------- helpers
     def _logits(self, td: TensorDictBase, params) -> torch.Tensor:
         with params.to_module(self.actor_network, preserve_module_state=False):
-            return self.actor_network(td.select(*self.actor_network.in_keys, strict=False)).get(self.tensor_keys.logits)
+            return self.actor_network(td.select(*self.actor_network.in_keys, strict=False)).get(
+                self.tensor_keys.logits)
 
     def _q(self, td: TensorDictBase, joint_action: torch.Tensor, params) -> torch.Tensor:
         """``Q_i`` ``[*B, n, 1]`` for row-wise joint actions ``[*B, n, n*A]``."""
@@ -154,8 +158,10 @@ class MADDPGLoss(LossModule):
         next_td = next_entries(tensordict, [*self.actor_network.in_keys, *(
             k for k in self.qvalue_network.in_keys if k != keys.joint_action)], "MADDPGLoss")
         with torch.no_grad():
-            next_actions = _greedy_one_hot(self._logits(next_td, self.target_actor_network_params))  # [*B, n, A]
-            next_q = self._q(next_td, self._same_for_every_row(next_actions), self.target_qvalue_network_params)
+            # [*B, n, A]
+            next_actions = _greedy_one_hot(self._logits(next_td, self.target_actor_network_params))
+            next_q = self._q(next_td, self._same_for_every_row(next_actions),
+                             self.target_qvalue_network_params)
             target = td0_target(self, reward, done, terminated, next_q)  # y_i, [*B, n, 1]
         taken = F.one_hot(tensordict.get(keys.action).long(), next_actions.shape[-1]).to(reward.dtype)
         q = self._q(tensordict, self._same_for_every_row(taken), self.qvalue_network_params)  # [*B, n, 1]

@@ -37,8 +37,9 @@ def params_in_module(params: TensorDictBase, module: torch.nn.Module, leaves_cac
 
 
 class ForeachSoftUpdate(SoftUpdate):
-    """TorchRL's :class:`~torchrl.objectives.SoftUpdate` (same arguments, same arithmetic: ``target.lerp_(source,
-    tau)``) with every target of the loss moved by one ``torch._foreach_lerp_`` over cached tensor lists.
+    """TorchRL's :class:`~torchrl.objectives.SoftUpdate` (same arguments, same arithmetic:
+    ``target.lerp_(source, tau)``) with every target of the loss moved by one ``torch._foreach_lerp_``
+    over cached tensor lists.
 
     The stock ``step`` rebuilds ``.data`` views of each parameter TensorDict on every call (a few
     milliseconds per update at the paper's sizes on a CPU). The lists are read once, at the first
@@ -113,13 +114,14 @@ def next_reward(tensordict: TensorDictBase, keys, loss_name: str) -> torch.Tenso
 
 def reward_and_flags(tensordict: TensorDictBase, keys, loss_name: str):
     """``r_i`` ``[*B, n, 1]`` and done/terminated expanded from ``[*B, 1]`` to ``[*B, n, 1]``, read under
-    ``"next"`` at ``keys.reward``, ``keys.done`` (optional: ``terminated`` when absent) and ``keys.terminated``."""
+    ``"next"`` at ``keys.reward``, ``keys.done`` (optional: ``terminated`` when absent) and
+    ``keys.terminated``."""
     reward = next_reward(tensordict, keys, loss_name)
     terminated = tensordict.get(("next", keys.terminated), None)
     if terminated is None:
         raise KeyError(
-            f"{loss_name} needs {unravel_key(('next', keys.terminated))}: only 'terminated' stops the bootstrap "
-            "(a time limit must bootstrap); point set_keys(terminated=...) at it"
+            f"{loss_name} needs {unravel_key(('next', keys.terminated))}: only 'terminated' stops the "
+            "bootstrap (a time limit must bootstrap); point set_keys(terminated=...) at it"
         )
     terminated = expand_to_agents(terminated, reward.shape, "terminated")
     done = tensordict.get(("next", keys.done), None)
@@ -159,6 +161,7 @@ def make_td0_estimator(loss, value_type, hyperparams: dict, supported=(ValueEsti
         return loss
     keys = loss.tensor_keys
     dispatch_value_estimator(loss, value_type, supported=supported,
-                             tensor_keys={"reward": keys.reward, "done": keys.done, "terminated": keys.terminated},
+                             tensor_keys={"reward": keys.reward, "done": keys.done,
+                                          "terminated": keys.terminated},
                              value_network=None, **hp)
     return loss

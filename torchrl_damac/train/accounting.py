@@ -18,12 +18,13 @@ def _mean(values: list):
     return float(np.mean([float(v) for v in values]))
 
 TRAIN_COLUMNS = ("episode", "env_steps", "updates", "return", "success", "collisions", "lambda",
-                 "loss_actor", "loss_qvalue", "td_error", "q_mean", "value_mean", "target_mean", "advantage_abs",
-                 "advantage_std", "entropy", "wall_time")
+                 "loss_actor", "loss_qvalue", "td_error", "q_mean", "value_mean", "target_mean",
+                 "advantage_abs", "advantage_std", "entropy", "wall_time")
 # the update's diagnostics (algorithms.base.update_diagnostics says what each is), averaged over the updates
-# of the batch that ended the episode: q_mean is a Q critic's value at the buffer's actions, value_mean a state
-# value's (MAPPO), target_mean the critic's regression target; entropy near 0 means the policies have collapsed onto one action;
-# advantage_abs and advantage_std give the advantage's scale (its mean is about 0 by construction)
+# of the batch that ended the episode: q_mean is a Q critic's value at the buffer's actions, value_mean a
+# state value's (MAPPO), target_mean the critic's regression target; entropy near 0 means the policies have
+# collapsed onto one action; advantage_abs and advantage_std give the advantage's scale (its mean is about 0
+# by construction)
 
 
 class EpisodeAccounting:
@@ -59,13 +60,15 @@ class EpisodeAccounting:
         done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
         if not bool(done.any()):
             return []
-        losses_now = {k: float(v if self.replica is None or not torch.is_tensor(v) or v.ndim == 0 else v[self.replica])
+        losses_now = {k: float(v if self.replica is None or not torch.is_tensor(v) or v.ndim == 0
+                               else v[self.replica])
                       for k, v in self.last_losses.items()}
         rows = []
         for e in torch.nonzero(done).flatten().tolist():
             counters["episodes"] += 1
             rows.append({
-                "episode": counters["episodes"], "env_steps": counters["env_steps"], "updates": counters["updates"],
+                "episode": counters["episodes"], "env_steps": counters["env_steps"],
+                "updates": counters["updates"],
                 "return": float(self.sums["reward"][e]), "success": float(q["at_goal"][e, -1]),
                 "collisions": float(self.sums["collisions"][e]),
                 "lambda": float(self.sums["lambda"][e] / sc.max_steps) if "lambda" in self.sums else "",

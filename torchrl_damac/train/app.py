@@ -85,7 +85,8 @@ def checkpoint_episodes(resume) -> int:
     path = Path(resume)
     path = path / "checkpoint.pt" if path.is_dir() else path
     marker = path.parent / FINISHED_MARKER
-    if not path.exists() and marker.exists():  # a finished run kept without its checkpoint (a committed sweep)
+    # a finished run kept without its checkpoint (a committed sweep)
+    if not path.exists() and marker.exists():
         return int(json.loads(marker.read_text())["episodes"])
     if not path.exists():
         raise ValueError(f"resume={str(resume)!r}: no checkpoint.pt there yet; the run has not reached its "
@@ -131,7 +132,8 @@ def resume_status(cfg):
     for key in _CHECKPOINT_IDENTITY:
         theirs, ours = _lookup(state["config"], key, absent), _lookup(dataclasses.asdict(cfg), key)
         if theirs is not absent and theirs != ours:  # absent: a checkpoint older than the setting
-            raise ValueError(f"resume={cfg.resume!r}: {path.name} holds {key}={theirs!r}, not this run's {ours!r}")
+            raise ValueError(f"resume={cfg.resume!r}: {path.name} holds {key}={theirs!r}, "
+                             f"not this run's {ours!r}")
     return COMPLETE if int(state["counters"]["episodes"]) >= cfg.train.episodes else None
 
 
@@ -160,12 +162,13 @@ def run(cfg, run_dir) -> dict:
     if status == COMPLETE:  # killed after its last checkpoint: write what the end of the run writes
         trainer = Trainer(dataclasses.replace(cfg, resume=None), run_dir)
         trainer.load_checkpoint(cfg.resume)
-        print(f"damac-train: {run_dir} holds all {trainer.counters['episodes']} episodes but not its end-of-run "
-              "files: writing them", file=sys.stderr)
+        print(f"damac-train: {run_dir} holds all {trainer.counters['episodes']} episodes but not its "
+              "end-of-run files: writing them", file=sys.stderr)
         trainer.finish()
         return {}
     run_dir.mkdir(parents=True, exist_ok=True)
-    OmegaConf.save(OmegaConf.structured(cfg), run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
+    OmegaConf.save(OmegaConf.structured(cfg),
+                   run_dir / ("config_resumed.yaml" if cfg.resume else "config.yaml"))
     if cfg.train.num_seeds == 1:
         logger = make_logger(cfg, run_dir)
         loggers = [logger]
@@ -188,10 +191,12 @@ def run(cfg, run_dir) -> dict:
             for lg in loggers:
                 if lg is not None:
                     lg.experiment.finish()
-    where = "" if cfg.train.num_seeds == 1 else f" (one seed<k>/ per seed; checkpoint.pt of all {cfg.train.num_seeds} here)"
+    where = "" if cfg.train.num_seeds == 1 else (
+        f" (one seed<k>/ per seed; checkpoint.pt of all {cfg.train.num_seeds} here)")
     figures = {"all": "   curve: reward_curve.png   heatmaps: heatmaps.png   rollout.gif",
                "rollout": "   rollout.gif", "none": ""}[cfg.train.figures]
-    print(f"run directory: {run_dir.resolve()}{where}\n  metrics: train.csv, eval.csv{figures}   checkpoint: checkpoint.pt")
+    print(f"run directory: {run_dir.resolve()}{where}\n"
+          f"  metrics: train.csv, eval.csv{figures}   checkpoint: checkpoint.pt")
     return result
 
 
@@ -225,8 +230,8 @@ def resumed_config(resume: str, overrides=()):
     run_dir = path if path.is_dir() else path.parent
     saved = run_dir / "config.yaml"
     if not saved.exists():
-        raise ValueError(f"resume={resume!r}: {run_dir} holds no config.yaml, so it is not a run directory of "
-                         "damac-train")
+        raise ValueError(f"resume={resume!r}: {run_dir} holds no config.yaml, so it is not a run "
+                         "directory of damac-train")
     for override in overrides:
         key = override.lstrip("+~").split("=", 1)[0]
         if key in CONFIG_GROUPS:
@@ -293,9 +298,10 @@ def auto_resumed_config(cfg, run_dir: Path):
         replica_dirs = [run_dir / f"seed{k}" for k in replica_seeds(cfg.seed, cfg.train.num_seeds)]
         for directory in replica_dirs if cfg.train.num_seeds > 1 else []:
             if (directory / ".hydra").exists() or (directory / "checkpoint.pt").exists():
-                raise ValueError(f"resume=auto: {directory} holds a run of its own (one process per seed), where "
-                                 f"train.num_seeds={cfg.train.num_seeds} would write seed {directory.name[4:]}; use "
-                                 "another run directory, or one process per seed there (train.num_seeds=1)")
+                raise ValueError(f"resume=auto: {directory} holds a run of its own (one process per seed), "
+                                 f"where train.num_seeds={cfg.train.num_seeds} would write seed "
+                                 f"{directory.name[4:]}; use another run directory, or one process per seed "
+                                 "there (train.num_seeds=1)")
         for directory in [run_dir, *replica_dirs] if cfg.train.num_seeds > 1 else [run_dir]:
             for name in ("train.csv", "eval.csv", "eval_episodes.csv"):
                 if (directory / name).exists():
@@ -308,15 +314,16 @@ def auto_resumed_config(cfg, run_dir: Path):
                    and _lookup(now, key) != _lookup(saved, key)]
     if differences:
         key = sorted(differences)[0]
-        raise ValueError(f"resume=auto: {run_dir} holds a run with {key}={_lookup(saved, key)!r}, this command "
-                         f"has {key}={_lookup(now, key)!r} ({len(differences)} setting(s) differ); use another "
-                         "run directory (hydra.run.dir / hydra.sweep.dir) or resume=<dir> to continue that run")
+        raise ValueError(f"resume=auto: {run_dir} holds a run with {key}={_lookup(saved, key)!r}, this "
+                         f"command has {key}={_lookup(now, key)!r} ({len(differences)} setting(s) differ); "
+                         "use another run directory (hydra.run.dir / hydra.sweep.dir) or resume=<dir> to "
+                         "continue that run")
     if not has_checkpoint:
         done = json.loads(marker.read_text())["episodes"]
         if done < cfg.train.episodes:
-            raise ValueError(f"resume=auto: {run_dir} holds a finished run of {done} episodes kept without its "
-                             f"checkpoint.pt, so it cannot be trained on to train.episodes={cfg.train.episodes}; "
-                             "use another run directory")
+            raise ValueError(f"resume=auto: {run_dir} holds a finished run of {done} episodes kept without "
+                             "its checkpoint.pt, so it cannot be trained on to "
+                             f"train.episodes={cfg.train.episodes}; use another run directory")
     return dataclasses.replace(cfg, resume=str(run_dir))
 
 
@@ -438,7 +445,8 @@ def check_overrides(overrides) -> None:
         group, _, options = override.lstrip("+").partition("=")
         if group in ("algo", "method") and options:
             single = "," not in options and "(" not in options
-            algo_name = (options.strip() if group == "algo" else method_algorithm(options.strip())) if single else None
+            algo_name = ((options.strip() if group == "algo" else method_algorithm(options.strip()))
+                         if single else None)
     for override in overrides:
         if override.startswith("-") or "=" not in override:
             continue
@@ -451,7 +459,8 @@ def check_overrides(overrides) -> None:
                            if f.name.endswith(".yaml"))
             for option in value.split(","):
                 if "(" not in option and option.strip() not in known:
-                    raise ValueError(f"{key}={option.strip()} is not allowed: known {key} configs are {known}")
+                    raise ValueError(f"{key}={option.strip()} is not allowed: "
+                                     f"known {key} configs are {known}")
             continue
         node = RunConfig
         for depth, part in enumerate(key.split(".")):
@@ -546,7 +555,8 @@ def main() -> None:
         print(f"damac-train: {err}", file=sys.stderr)
         sys.exit(2)
     register_configs()
-    hydra.main(version_base="1.3", config_path="pkg://torchrl_damac.conf", config_name="config")(_hydra_entry)()
+    hydra.main(version_base="1.3", config_path="pkg://torchrl_damac.conf",
+               config_name="config")(_hydra_entry)()
 
 
 if __name__ == "__main__":

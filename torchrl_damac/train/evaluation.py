@@ -12,8 +12,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..analysis.episodes import step_quantities
 from ..analysis.video import episode_frames, write_gif
 
-__all__ = ["EVAL_COLUMNS", "EVAL_EPISODE_COLUMNS", "evaluation_metrics", "evaluation_summary", "greedy_rollout",
-           "write_rollout_gif"]
+__all__ = ["EVAL_COLUMNS", "EVAL_EPISODE_COLUMNS", "evaluation_metrics", "evaluation_summary",
+           "greedy_rollout", "write_rollout_gif"]
 
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 #: ``eval_episodes.csv``: one row per greedy episode of every evaluation (what eval.csv averages)
@@ -43,7 +43,8 @@ def evaluation_summary(data: TensorDictBase, scenario, counters: dict) -> tuple[
     success = q["at_goal"][:, -1]  # share of agents at their goal at the end, [E]
     collisions = q["collisions"].sum(-1)  # [E]
     episodes = [{"episode": counters["episodes"], "env_steps": counters["env_steps"], "eval_episode": k,
-                 "return": float(returns[k]), "success": float(success[k]), "collisions": float(collisions[k])}
+                 "return": float(returns[k]), "success": float(success[k]),
+                 "collisions": float(collisions[k])}
                 for k in range(returns.shape[0])]
     return {
         "episode": counters["episodes"], "env_steps": counters["env_steps"], "updates": counters["updates"],
@@ -59,7 +60,8 @@ def write_rollout_gif(scenario, data: TensorDictBase, path: Path, frames: int = 
     steps = first.shape[0]
     positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
     goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
-    images = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy(), every=max(1, steps // frames))
+    images = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy(),
+                            every=max(1, steps // frames))
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # a kill mid-write leaves no half GIF
     write_gif(images, tmp)

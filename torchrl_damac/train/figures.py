@@ -24,7 +24,8 @@ def redraw(run_dir) -> Path:
     run_dir = Path(run_dir)
     for name in ("config.yaml", "checkpoint.pt"):
         if not (run_dir / name).exists():
-            raise FileNotFoundError(f"{run_dir} holds no {name}: not a finished or checkpointed run of damac-train")
+            raise FileNotFoundError(f"{run_dir} holds no {name}: "
+                                    "not a finished or checkpointed run of damac-train")
     cfg = to_run_config(OmegaConf.load(run_dir / "config.yaml"))
     cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, progress=False, figures="all"))
     trainer = Trainer(cfg, run_dir)

@@ -12,7 +12,8 @@ order: critic, then policies with the updated critic, then ``SoftUpdate``).
 from that batch once (its own epochs and minibatches) and it is dropped. No replay buffer.
 
 A run directory receives ``train.csv`` (one row per finished episode), ``eval.csv`` (one row per
-greedy evaluation), ``eval_episodes.csv`` (one row per greedy episode of each evaluation), ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
+greedy evaluation), ``eval_episodes.csv`` (one row per greedy episode of each evaluation),
+``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
 ``rollout.gif`` (a greedy episode of the final policy), ``trajectories/`` (evaluation positions),
 ``checkpoint.pt`` and ``config.yaml``, whatever the algorithm. A checkpoint holds weights, targets,
 optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
@@ -119,7 +120,8 @@ class Trainer:
             torch.manual_seed(cfg.seed)
         on_policy = self.algorithm.on_policy
         # on-policy: whole episodes per batch; off-policy: short batches, validated to divide an episode
-        self.steps_per_batch = self.scenario.max_steps if on_policy else cfg.steps_per_batch(self.scenario.max_steps)
+        self.steps_per_batch = (
+            self.scenario.max_steps if on_policy else cfg.steps_per_batch(self.scenario.max_steps))
         if on_policy:
             self.buffer = None
         elif R == 1:
@@ -131,7 +133,8 @@ class Trainer:
             self.records = [ReplicaRecords.create(cfg.seed, self.run_dir, self.scenario, None, logger)]
         else:
             loggers = list(logger) if logger is not None else [None] * R
-            self.records = [ReplicaRecords.create(seed, self.run_dir / f"seed{seed}", self.scenario, r, loggers[r])
+            self.records = [ReplicaRecords.create(seed, self.run_dir / f"seed{seed}", self.scenario, r,
+                                                  loggers[r])
                             for r, seed in enumerate(replica_seeds(cfg.seed, R))]
             self._write_replica_configs()
         self._stored_keys = None
@@ -218,7 +221,8 @@ class Trainer:
             if self.num_replicas > 1:  # each replica's rows by its own column's statistics
                 reward = reward.view(self.num_replicas, -1, *shape[1:])
                 mean, std = mean.unsqueeze(1), std.unsqueeze(1)
-            sample.set(key, ((reward - mean) / std).reshape(shape))  # a new tensor: the buffer keeps raw rewards
+            # a new tensor: the buffer keeps raw rewards
+            sample.set(key, ((reward - mean) / std).reshape(shape))
         self.algorithm.shape_rewards(sample)  # the sample is a copy: the buffer keeps raw rewards
         out = self.algorithm.update(sample)
         self.counters["updates"] += out.get("gradient_steps", 1)
@@ -287,7 +291,8 @@ class Trainer:
         return results
 
     def _replica_parts(self, data: TensorDictBase) -> list[TensorDictBase]:
-        """A replica-major batch ``[R*E, ...]`` as each replica's ``[E, ...]`` (the batch itself when R = 1)."""
+        """A replica-major batch ``[R*E, ...]`` as each replica's ``[E, ...]`` (the batch itself when
+        R = 1)."""
         if self.num_replicas == 1:
             return [data]
         rows = data.shape[0] // self.num_replicas
@@ -363,9 +368,10 @@ class Trainer:
         t, envs, notes = self.cfg.train, self.cfg.env.num_envs, []
         planned = self.planned_episodes()
         if planned != t.episodes:
-            notes.append(f"damac-train: train.episodes={t.episodes} trains {planned}: episodes end in batches of "
-                         f"env.num_envs={envs} (use a multiple of {envs})")
-        steps = (planned - self.counters["episodes"]) // envs * self.scenario.max_steps  # parallel steps to go
+            notes.append(f"damac-train: train.episodes={t.episodes} trains {planned}: episodes end in "
+                         f"batches of env.num_envs={envs} (use a multiple of {envs})")
+        # parallel steps to go
+        steps = (planned - self.counters["episodes"]) // envs * self.scenario.max_steps
         if self.algorithm.on_policy or steps <= 0 or self.counters["updates"]:
             return notes
         shape = (self.num_replicas * envs, steps)
@@ -374,14 +380,14 @@ class Trainer:
             if collected < t.batch_size:
                 why = f"train.batch_size={t.batch_size} > the {collected} transitions it collects"
             else:
-                why = (f"train.steps_per_update={t.steps_per_update}: no cycle falls after the buffer holds one "
-                       "batch")
+                why = (f"train.steps_per_update={t.steps_per_update}: no cycle falls after the buffer holds "
+                       "one batch")
             notes.append(f"damac-train: warning: this run makes no update: {why}")
         return notes
 
     def train(self) -> dict:
-        """Run until ``train.episodes`` episodes (rounded up to whole batches of ``env.num_envs``); returns the
-        last evaluation's metrics.
+        """Run until ``train.episodes`` episodes (rounded up to whole batches of ``env.num_envs``); returns
+        the last evaluation's metrics.
 
         On SIGTERM it finishes the episodes in progress, saves a checkpoint and raises
         :class:`TrainingInterrupted` (the end-of-run files are then left to the resumed run).
@@ -394,14 +400,16 @@ class Trainer:
             print(note, file=sys.stderr, flush=True)
         learn = self._learn_on_policy if self.algorithm.on_policy else self._learn_off_policy
         collector = Collector(
-            self.env, self.actor, frames_per_batch=self.env.batch_size[0] * self.steps_per_batch, total_frames=-1,
+            self.env, self.actor, frames_per_batch=self.env.batch_size[0] * self.steps_per_batch,
+            total_frames=-1,
             exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False,
         )
         if self._resume_rng is not None:
             torch.set_rng_state(self._resume_rng)  # after the collector's construction, which may draw
         desc = f"{cfg.algo.name} {self.scenario.name} beta={cfg.algo.beta}"
         progress = _progress(t.progress, t.episodes, self.counters["episodes"], desc)
-        last_eval, next_eval, next_ckpt = None, self._next_multiple(t.eval_every), self._next_multiple(t.checkpoint_every)
+        last_eval, next_eval, next_ckpt = (
+            None, self._next_multiple(t.eval_every), self._next_multiple(t.checkpoint_every))
         start = time.perf_counter() - self.counters["wall_time"]
         if self.counters["episodes"] == 0:  # the untrained policy: the curve's start and heatmap (a)
             last_eval = self._record_evaluation()
@@ -428,10 +436,11 @@ class Trainer:
                     continue
                 episodes = self.counters["episodes"]
                 progress.update(len(rows))
-                progress.set_postfix(ret=f"{np.mean([r['return'] for r in rows]):.1f}",
-                                     sps=f"{self.counters['env_steps'] / max(self.counters['wall_time'], 1e-9):.0f}",
-                                     ups=f"{self.counters['updates'] / max(self.counters['wall_time'], 1e-9):.1f}",
-                                     refresh=False)
+                progress.set_postfix(
+                    ret=f"{np.mean([r['return'] for r in rows]):.1f}",
+                    sps=f"{self.counters['env_steps'] / max(self.counters['wall_time'], 1e-9):.0f}",
+                    ups=f"{self.counters['updates'] / max(self.counters['wall_time'], 1e-9):.1f}",
+                    refresh=False)
                 finished = episodes >= t.episodes
                 if finished or (t.eval_every and episodes >= next_eval):
                     last_eval = self._record_evaluation()
@@ -444,8 +453,8 @@ class Trainer:
                     if not saved:
                         self.save_checkpoint()
                     raise TrainingInterrupted(
-                        f"SIGTERM: stopped after episode {episodes} of {self.planned_episodes()}, checkpoint saved;"
-                        f" continue with resume={self.run_dir} (or resume=auto)")
+                        f"SIGTERM: stopped after episode {episodes} of {self.planned_episodes()}, "
+                        f"checkpoint saved; continue with resume={self.run_dir} (or resume=auto)")
         finally:
             stop.__exit__()
             progress.close()
@@ -461,14 +470,15 @@ class Trainer:
             self._write_finished_marker()
 
     def _write_finished_marker(self) -> None:
-        """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or not);
-        each replica's first, the run directory's last, each written atomically."""
+        """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or
+        not); each replica's first, the run directory's last, each written atomically."""
         from .app import FINISHED_MARKER
 
         done = {k: self.counters[k] for k in ("episodes", "env_steps", "updates") if k in self.counters}
         replica_dirs = [r.run_dir for r in self.records if r.run_dir != self.run_dir]
         for run_dir in [*replica_dirs, self.run_dir]:
-            _write_atomically(run_dir / FINISHED_MARKER, lambda path: path.write_text(json.dumps(done) + "\n"))
+            _write_atomically(run_dir / FINISHED_MARKER,
+                              lambda path: path.write_text(json.dumps(done) + "\n"))
 
     def _next_multiple(self, every: int) -> int:
         if not every:
@@ -488,7 +498,8 @@ class Trainer:
     def _write_curves_and_heatmaps(self) -> None:
         """Per replica: ``reward_curve.png`` and ``heatmaps.png`` (first, middle and last evaluation)."""
         for record in self.records:
-            title = f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, seed={record.seed}"
+            title = (f"{self.algorithm.title} on {self.scenario.name}, beta={self.cfg.algo.beta}, "
+                     f"seed={record.seed}")
             _write_atomically(record.run_dir / "reward_curve.png", lambda path: plot_reward_curve(
                 record.train_table.read(), record.eval_table.read(), path, title))
             files = sorted((record.run_dir / "trajectories").glob("eval_*.npy"))
@@ -496,7 +507,8 @@ class Trainer:
                 stages = heatmap_stages(len(files))
                 note = "" if len(stages) == 3 else (
                     f"only {len(files)} evaluation(s): too short a run for three stages (train.eval_every)")
-                labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes" for stage, k in stages]
+                labels = [f"{stage}: after {int(files[k].stem.split('_')[1])} episodes"
+                          for stage, k in stages]
                 _write_atomically(record.run_dir / "heatmaps.png", lambda path: plot_heatmaps(
                     self.scenario, [np.load(files[k]) for _, k in stages], labels, path, note=note))
 

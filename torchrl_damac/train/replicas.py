@@ -33,7 +33,8 @@ from .accounting import TRAIN_COLUMNS, EpisodeAccounting
 from .evaluation import EVAL_COLUMNS, EVAL_EPISODE_COLUMNS
 from .tables import CsvTable
 
-__all__ = ["ReplicaRecords", "ReplicaSampler", "build_replica_buffer", "replica_seeds", "seed_replica_parameters"]
+__all__ = ["ReplicaRecords", "ReplicaSampler", "build_replica_buffer", "replica_seeds",
+           "seed_replica_parameters"]
 
 
 def replica_seeds(seed: int, num_seeds: int) -> list[int]:
@@ -93,7 +94,8 @@ def seed_replica_parameters(replicated, singles) -> None:
     state = replicated.loss.state_dict()
     parts = [single.loss.state_dict() for single in singles]
     for key, value in state.items():
-        if value.ndim and value.shape[0] == len(singles) * parts[0][key].shape[0] and value.shape != parts[0][key].shape:
+        if (value.ndim and value.shape[0] == len(singles) * parts[0][key].shape[0]
+                and value.shape != parts[0][key].shape):
             state[key] = torch.cat([p[key] for p in parts])
     replicated.loss.load_state_dict(state)
 
@@ -116,7 +118,8 @@ class ReplicaRecords:
         run_dir = Path(run_dir)
         (run_dir / "trajectories").mkdir(parents=True, exist_ok=True)
         return cls(seed, run_dir, EpisodeAccounting(scenario, replica=replica),
-                   CsvTable(run_dir / "train.csv", TRAIN_COLUMNS), CsvTable(run_dir / "eval.csv", EVAL_COLUMNS),
+                   CsvTable(run_dir / "train.csv", TRAIN_COLUMNS),
+                   CsvTable(run_dir / "eval.csv", EVAL_COLUMNS),
                    CsvTable(run_dir / "eval_episodes.csv", EVAL_EPISODE_COLUMNS), logger)
 
     def log(self, prefix: str, row: dict) -> None:
