@@ -1,16 +1,18 @@
-# Your own map: `damac-train env=custom env.map_file=docs/maps/two_doors.txt env.routes='[[S,G]]'
-#   env.n_agents=2 env.max_steps=100`. The file is an ASCII map in the package's format (see
-# torchrl_damac/envs/maps/): '#' wall, '.' free, a letter marks a free cell of that named area;
-# every row has the same length, the first row is the top. lambda is computed on the map's own cells.
+# Your own map, one file: `damac-train env=custom env.map_file=docs/maps/two_doors.txt`. A map file is a
+# header of settings (`# n_agents: 2`, `# max_steps: 100`, `# routes: S->G`, ...) above an ASCII map
+# ('#' wall, '.' free, a letter marks a free cell of that named area); docs/guide/maps.md describes it.
+# The package's own maps need no config file: env=<name> and env.name=<name> pick
+# torchrl_damac/envs/maps/<name>.txt (bottleneck, crossing_corridor, open_room), registered from that folder
+# by torchrl_damac.train.config.register_configs. Any env.* key below that is set overrides the map's header.
 defaults:
   - env_schema
 name: custom
 map_file: ???             # path of the map file (required)
-routes: ???               # [[spawn letter, goal letter], ...]: each agent draws one per episode (required)
-n_agents: ???             # required
-max_steps: ???            # episode length (required)
-agent_radius: null        # null: 0.075, as in the paper's maps (0.15 diameter)
-cell_size: 0.25           # side of one map character, world units
+routes: null              # [[spawn letter, goal letter], ...]; null: the header's `# routes:`
+n_agents: null            # null: the header's `# n_agents:`
+max_steps: null           # episode length; null: the header's `# max_steps:`
+agent_radius: null        # null: the header's, else 0.075 (the paper's maps: 0.15 diameter)
+cell_size: null           # side of one map character in world units; null: the header's, else 0.25
 num_envs: 8               # parallel rollouts
 integrator: velocity_first  # velocity_first (original MPE) | position_first (mpe2)
 compile_step: false       # torch.compile the physics step

@@ -19,9 +19,9 @@ RADIUS = 0.075
 
 
 def ascii_rows(name) -> list[str]:
-    """The rows of a packaged paper map, row 0 = top."""
+    """The rows of a packaged paper map, row 0 = top (its header lines, which start with '# ', left out)."""
     text = resources.files("torchrl_damac.envs").joinpath("maps", f"{name}.txt").read_text()
-    return [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return [line.strip() for line in text.strip().splitlines() if line.strip() and not line.startswith("# ")]
 
 
 def ascii_scenario(rows, routes=(("S", "G"),), n_agents=2, **kw) -> Scenario:
@@ -35,7 +35,10 @@ def free_cells(rows) -> set[tuple[int, int]]:
 
 
 def reference_graph(rows, connectivity=8, h=H) -> nx.Graph:
-    """The documented grid graph built by hand: h per orthogonal move, h*sqrt(2) per diagonal without corner cutting."""
+    """The documented grid graph built by hand.
+
+    Weights: h per orthogonal move, h*sqrt(2) per diagonal without corner cutting.
+    """
     free = free_cells(rows)
     graph = nx.Graph()
     graph.add_nodes_from(free)
@@ -51,7 +54,8 @@ def reference_graph(rows, connectivity=8, h=H) -> nx.Graph:
 
 
 def reference_lambda(rows, connectivity=8):
-    """``lam(pos_cell, goal_cell)`` with lambda = 1 - c / (2 C_max), c = C_max where unreachable; and C_max."""
+    """``lam(pos_cell, goal_cell)`` with lambda = 1 - c / (2 C_max), c = C_max where unreachable;
+    and C_max."""
     dist = dict(nx.all_pairs_dijkstra_path_length(reference_graph(rows, connectivity)))
     c_max = max(d for row in dist.values() for d in row.values())
 

@@ -6,11 +6,15 @@ import networkx as nx
 import numpy as np
 import pytest
 import torch
-from lambda_oracles import H, ascii_rows, ascii_scenario, point_in, random_map, reference_graph, reference_lambda
+from lambda_oracles import (
+    H, ascii_rows, ascii_scenario, point_in, random_map, reference_graph, reference_lambda,
+)
 
 from torchrl_damac import Scenario, get_scenario
 from torchrl_damac.envs import Route
-from torchrl_damac.domain import GridIndex, LambdaField, OccupancyGrid, lookup_lambda, rasterise, solve_all_pairs
+from torchrl_damac.domain import (
+    GridIndex, LambdaField, OccupancyGrid, lookup_lambda, rasterise, solve_all_pairs,
+)
 from torchrl_damac.domain.fields import check_routes
 
 RADIUS_ = 0.075
@@ -136,11 +140,15 @@ def test_lambda_strictly_decreases_along_the_path(name, solver):
         assert np.all(np.isclose(steps, 0) | np.isclose(steps, 1)) and (steps.max(1) > 0.5).all()
         free = field.grid.free[field.grid.cell_of(path)]
         assert free.all()
-        length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum() if solver == "dijkstra" else H * (len(path) - 1)
+        if solver == "dijkstra":
+            length = np.linalg.norm(np.diff(path, axis=0), axis=1).sum()
+        else:
+            length = H * (len(path) - 1)
         i, j = field.free_index_of(start), field.free_index_of(goal)
         assert math.isclose(field.cost[j, i], length)
 
 
+@pytest.mark.slow  # networkx on many random maps
 def test_equals_networkx_on_random_maps():
     rng = np.random.default_rng(0)
     checked = refused = 0
@@ -209,10 +217,13 @@ def test_bottleneck_opening_stays_open_at_any_resolution(h):
 
 
 def gap_scenario(gap):
-    """Two rooms split by the wall x in [0.95, 1.05], with one opening of width ``gap`` at y in [0.44, 0.44 + gap]."""
+    """Two rooms split by the wall x in [0.95, 1.05], with one opening of width ``gap``
+    at y in [0.44, 0.44 + gap]."""
     walls = ((0.95, 0.0, 1.05, 0.44), (0.95, 0.44 + gap, 1.05, 1.0))
-    return Scenario(name="gap", bounds=(0.0, 0.0, 2.0, 1.0), wall_boxes=walls, n_agents=1, agent_radius=RADIUS_,
-                    routes=(Route(spawn=((0.1, 0.1, 0.5, 0.9),), goal=((1.5, 0.1, 1.9, 0.9),)),), max_steps=10)
+    return Scenario(name="gap", bounds=(0.0, 0.0, 2.0, 1.0), wall_boxes=walls, n_agents=1,
+                    agent_radius=RADIUS_,
+                    routes=(Route(spawn=((0.1, 0.1, 0.5, 0.9),), goal=((1.5, 0.1, 1.9, 0.9),)),),
+                    max_steps=10)
 
 
 @pytest.mark.parametrize("h", [0.1, 0.25, 0.5])
@@ -227,8 +238,9 @@ def test_a_gap_wider_than_an_agent_stays_open(h):
 
 @pytest.mark.parametrize("h", [0.1, 0.25, 0.5])
 def test_unreachable_goal_behind_a_narrow_gap(h):
-    with pytest.raises(ValueError, match=r"unreachable goal: goal cell .* cannot be reached from spawn cell .*"
-                                         r"No passage between them is wider than an agent's diameter 0.15"):
+    with pytest.raises(ValueError, match=r"unreachable goal: goal cell .* cannot be reached from spawn "
+                                         r"cell .*No passage between them is wider than an agent's "
+                                         r"diameter 0.15"):
         LambdaField(gap_scenario(0.14), resolution=h)
 
 
@@ -236,7 +248,8 @@ def test_unreachable_goal_names_cells_and_wall():
     rows = ["#######", "#S.#.G#", "#..#..#", "#######"]
     scenario = ascii_scenario(rows)
     wall = next(k for k, b in enumerate(scenario.wall_boxes) if b[0] == -0.125 and b[2] == 0.125)  # column 3
-    with pytest.raises(ValueError, match=rf"unreachable goal: goal cell \(row 2, col 5\) centred at \(0.500, 0.125\) "
+    with pytest.raises(ValueError, match=rf"unreachable goal: goal cell \(row 2, col 5\) "
+                                         rf"centred at \(0.500, 0.125\) "
                                          rf"cannot be reached from spawn cell \(row 2, col 1\) centred at "
                                          rf"\(-0.500, 0.125\).*crosses wall {wall} "):
         LambdaField(scenario)
@@ -251,7 +264,8 @@ def test_blocked_goal_or_spawn_cell(kind):
     free = grid.free.copy()
     free[cell] = False
     edited = OccupancyGrid(grid.origin, grid.resolution, free,
-                           grid.joined_x & free[:, :-1] & free[:, 1:], grid.joined_y & free[:-1, :] & free[1:, :])
+                           grid.joined_x & free[:, :-1] & free[:, 1:],
+                           grid.joined_y & free[:-1, :] & free[1:, :])
     with pytest.raises(ValueError, match=rf"blocked {kind} cell: cell \(row {cell[0]}, col {cell[1]}\)"):
         check_routes(scenario, edited, solve_all_pairs(edited))
     check_routes(scenario, grid, solve_all_pairs(grid))  # the unedited grid passes
@@ -308,4 +322,6 @@ def test_user_solver_orientation_is_cost_to_go():
     low, high = point_in(ROOM, 3, 1), point_in(ROOM, 1, 1)  # ASCII row 3 is below row 1
     assert math.isclose(field.c_max, H * (2 + 3 * 2))  # bottom corner to the opposite top corner
     lam = field_lambda(field, [low, high], [high, low])
-    np.testing.assert_allclose(lam, [1 - 3 * 2 * H / (2 * field.c_max), 1 - 2 * H / (2 * field.c_max)], atol=1e-6)
+    np.testing.assert_allclose(
+        lam, [1 - 3 * 2 * H / (2 * field.c_max), 1 - 2 * H / (2 * field.c_max)], atol=1e-6
+    )

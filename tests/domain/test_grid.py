@@ -1,4 +1,5 @@
-"""Rasterising scenarios: the paper maps at their own resolution, the blocked rule at finer ones, bad resolutions."""
+"""Rasterising scenarios: the paper maps at their own resolution, the blocked rule at finer ones,
+bad resolutions."""
 import math
 
 import numpy as np

@@ -1,4 +1,5 @@
-"""AStarLambda and LambdaRewardShaping inside TorchRL: specs, rollouts, collectors, replay buffers, shaping."""
+"""AStarLambda and LambdaRewardShaping inside TorchRL: specs, rollouts, collectors, replay buffers,
+shaping."""
 import math
 
 import numpy as np
@@ -46,7 +47,8 @@ def test_check_env_specs(name):
 @pytest.mark.parametrize("floor", [0.0, 0.25, 0.5])
 def test_lambda_spec_follows_the_floor(floor):
     """The spec's lower bound is the floor, and every lambda a rollout writes lies in the spec."""
-    env = make_env("crossing_corridor", num_envs=16, seed=0, domain_knowledge=True, lambda_kwargs={"floor": floor})
+    env = make_env("crossing_corridor", num_envs=16, seed=0, domain_knowledge=True,
+                   lambda_kwargs={"floor": floor})
     check_env_specs(env, seed=0)
     spec = env.observation_spec[LAM]
     assert float(spec.space.low.min()) == floor and float(spec.space.high.max()) == 1.0
@@ -66,7 +68,8 @@ def test_check_env_specs_float64_and_lambda_kwargs():
 
 @pytest.mark.parametrize("name", ["bottleneck", "crossing_corridor"])
 def test_batched_lookup_equals_a_loop(name):
-    """Random positions and goals anywhere in the bounds (walls included: those map to the nearest free cell)."""
+    """Random positions and goals anywhere in the bounds (walls included: those map to the nearest
+    free cell)."""
     scenario = get_scenario(name)
     rows = ascii_rows(name)
     lam_ref, _, _ = reference_lambda(rows)
@@ -77,7 +80,8 @@ def test_batched_lookup_equals_a_loop(name):
     lo, hi = torch.tensor([x0, y0]), torch.tensor([x1, y1])
     pos = lo + torch.rand(B, n, 2, generator=g) * (hi - lo)
     goal = lo + torch.rand(B, n, 2, generator=g) * (hi - lo)
-    td = TensorDict({"agents": TensorDict({"position": pos, "goal": goal}, batch_size=(B, n))}, batch_size=(B,))
+    td = TensorDict({"agents": TensorDict({"position": pos, "goal": goal}, batch_size=(B, n))},
+                    batch_size=(B,))
     lam = transform(td)[LAM]
     assert lam.shape == (B, n, 1)
     for b in range(B):
@@ -115,14 +119,16 @@ def test_collector_data():
     collector.shutdown()
     assert data[LAM].shape == (2, 20, 6, 1)
     not_done = ~data["next", "done"][:, :-1, 0]
-    torch.testing.assert_close(data[LAM][:, 1:][not_done], data[("next", *LAM)][:, :-1][not_done], rtol=0, atol=0)
+    torch.testing.assert_close(data[LAM][:, 1:][not_done], data[("next", *LAM)][:, :-1][not_done],
+                               rtol=0, atol=0)
 
 
 def test_forward_on_replay_buffer_data():
     env = make_env("bottleneck", num_envs=4, seed=5, domain_knowledge=True)
     data = env.rollout(10, break_when_any_done=False).reshape(-1)
     stripped = data.exclude(LAM, ("next", *LAM))
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=16, transform=AStarLambda("bottleneck"))
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=16,
+                                transform=AStarLambda("bottleneck"))
     rb.extend(stripped)
     sample = rb.sample()
     index = sample["index"]
@@ -153,7 +159,8 @@ def test_shaping_on_replay_data():
     data = env.rollout(5).reshape(-1)
     before = data[("next", *REWARD)].clone()
     LambdaRewardShaping(2.0)(data)
-    torch.testing.assert_close(data[("next", *REWARD)], before + 2.0 * data[("next", *LAM)], rtol=0, atol=1e-6)
+    torch.testing.assert_close(data[("next", *REWARD)], before + 2.0 * data[("next", *LAM)],
+                               rtol=0, atol=1e-6)
 
 
 def test_shaping_keeps_a_single_reward_key():

@@ -23,16 +23,19 @@ SCENARIO_NAMES = ["bottleneck", "crossing_corridor"]
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")  # PettingZoo's advice on infinite Box bounds
 
 
+@pytest.mark.slow  # PettingZoo's API test, many steps
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_parallel_api_test(name):
     parallel_api_test(make_parallel_env(name, seed=0), num_cycles=1000)
 
 
+@pytest.mark.slow  # PettingZoo's seed test, many steps
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_parallel_seed_test(name):
     parallel_seed_test(lambda: make_parallel_env(name))
 
 
+@pytest.mark.slow  # PettingZoo's API and seed tests, many steps
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_aec_api_and_seed_tests(name):
     api_test(parallel_to_aec(make_parallel_env(name, seed=0)), num_cycles=1000)
@@ -71,6 +74,7 @@ def play(env, actions, seed):
     return np.stack(out)
 
 
+@pytest.mark.slow  # many steps, twice
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_multi_step_determinism(name):
     """Same seed, same actions: identical observations over 150 steps and two episode boundaries."""

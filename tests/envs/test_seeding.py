@@ -4,6 +4,8 @@ import torch
 
 from torchrl_damac import make_env
 
+pytestmark = pytest.mark.slow  # 1000-step trajectories, repeated (8-31 s each)
+
 SCENARIO_NAMES = ["bottleneck", "crossing_corridor"]
 STEPS, B = 1000, 4
 

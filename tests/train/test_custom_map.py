@@ -1,4 +1,7 @@
-"""`env=custom`: training on an ASCII map file from the app, and its errors."""
+"""`env=custom env.map_file=PATH`: training on a map file of your own from the app, and its errors.
+
+The example map's header sets its agents, episode length and routes, so one key names the map; the
+command line of before (env.routes, env.n_agents, env.max_steps given) still works and overrides it."""
 from __future__ import annotations
 
 import re
@@ -10,15 +13,34 @@ from test_app import compose_cfg, read_rows
 from torchrl_damac.train.app import run, to_run_config
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "maps" / "two_doors.txt"
-BASE = ["env=custom", f"env.map_file={EXAMPLE}", "env.routes=[[S,G]]", "env.n_agents=2", "env.max_steps=20"]
+ONE_KEY = ["env=custom", f"env.map_file={EXAMPLE}"]
+BASE = [*ONE_KEY, "env.max_steps=20"]  # shorter episodes than the header's 100
+#: the command line before map files had headers: every setting a key
+OLD_KEYS = ["env=custom", f"env.map_file={EXAMPLE}", "env.routes=[[S,G]]", "env.n_agents=2",
+            "env.max_steps=100"]
 TINY = ["train.episodes=8", "train.eval_every=4", "train.checkpoint_every=4", "train.batch_size=64",
         "train.buffer_size=2000", "train.eval_episodes=2", "train.progress=false", "env.num_envs=4",
         "train.steps_per_update=20", "logger=none"]
 
 
+def test_one_key_names_a_map_file_and_the_old_keys_still_work():
+    from torchrl_damac.train.builders import build_scenario
+
+    one = build_scenario(to_run_config(compose_cfg(ONE_KEY)))
+    assert (one.name, one.n_agents, one.max_steps) == ("two_doors", 2, 100)
+    assert [r.name for r in one.routes] == ["S->G"]
+    assert build_scenario(to_run_config(compose_cfg(OLD_KEYS))) == one
+    over = build_scenario(to_run_config(compose_cfg([*ONE_KEY, "env.n_agents=3", "env.max_steps=40",
+                                                     "env.routes=[[G,S]]", "env.agent_radius=0.05"])))
+    assert (over.n_agents, over.max_steps, over.agent_radius, [r.name for r in over.routes]) == (
+        3, 40, 0.05, ["G->S"])
+
+
+@pytest.mark.slow  # trains through the app
 def test_the_example_map_trains_from_the_app(tmp_path):
     cfg = to_run_config(compose_cfg(BASE + TINY))
-    assert (cfg.env.name, cfg.env.n_agents, cfg.env.routes) == ("custom", 2, [["S", "G"]])
+    assert (cfg.env.name, cfg.env.map_file, cfg.env.n_agents, cfg.env.routes) == (
+        "custom", str(EXAMPLE), None, None)
     run(cfg, tmp_path)
     rows = read_rows(tmp_path / "train.csv")
     assert len(rows) == 8 and all(0.5 <= float(r["lambda"]) <= 1 for r in rows)  # lambda from the map
@@ -34,13 +56,42 @@ def _map(tmp_path, text):
 
 @pytest.mark.parametrize("overrides, message", [
     (["env.map_file=no/such/map.txt"], "env.map_file='no/such/map.txt' is not allowed: no such file"),
-    (["env.routes=[[S,X]]"], "route ('S', 'X') names area 'X', but the map has areas ['G', 'S']"),
+    (["env.routes=[[S,X]]"], "config env.routes=[['S', 'X']] is not allowed: route ('S', 'X') names area "
+                             "'X', but the map has areas ['G', 'S']"),
     (["env.routes=[[S]]"], "env.routes=[['S']] is not allowed: give [spawn letter, goal letter] pairs"),
-    (["env.n_agents=null"], "env.n_agents is required with env=custom"),
 ])
 def test_custom_map_errors_name_the_key(overrides, message):
-    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=re.escape(message)):
         to_run_config(compose_cfg(BASE + overrides))
+
+
+@pytest.mark.parametrize("missing, message", [
+    ("n_agents", "config env.n_agents is required with env=custom: the map file '{map}' has no "
+                 "'# n_agents: 2' header line (add it above the map, or give env.n_agents=2)"),
+    ("max_steps", "config env.max_steps is required with env=custom: the map file '{map}' has no "
+                  "'# max_steps: 100' header line"),
+    ("routes", "config env.routes is required with env=custom: the map file '{map}' has no '# routes: S->G' "
+               "header line (add it above the map, or give env.routes='[[S,G]]')"),
+])
+def test_a_map_file_without_a_header_needs_the_keys(tmp_path, missing, message):
+    """A headerless map file (the format before headers) trains with the keys given; a missing one named."""
+    headerless = _map(tmp_path, "\n".join(line for line in EXAMPLE.read_text().splitlines()
+                                          if not line.startswith("# ")))
+    keys = {"n_agents": "env.n_agents=2", "max_steps": "env.max_steps=100", "routes": "env.routes=[[S,G]]"}
+    given = ["env=custom", f"env.map_file={headerless}"]
+    with pytest.raises(ValueError, match=re.escape(message.format(map=headerless))):
+        to_run_config(compose_cfg(given + [v for k, v in keys.items() if k != missing]))
+    from torchrl_damac.train.builders import build_scenario
+
+    old = build_scenario(to_run_config(compose_cfg(given + list(keys.values()))))
+    assert old == build_scenario(to_run_config(compose_cfg(ONE_KEY))).replace(name="map")
+
+
+def test_a_bad_header_line_is_named_with_the_key(tmp_path):
+    bad = _map(tmp_path, "# n_agents: two\n" + EXAMPLE.read_text())
+    with pytest.raises(ValueError, match=re.escape(f"config env.map_file='{bad}': map file '{bad}', line 1: "
+                                                   "n_agents: 'two' is not allowed: an integer >= 1")):
+        to_run_config(compose_cfg(["env=custom", f"env.map_file={bad}"]))
 
 
 @pytest.mark.parametrize("override, message", [
@@ -83,14 +134,17 @@ def test_a_run_computes_the_maps_lambda_table_once(monkeypatch):
 
 
 def test_unreachable_goal_and_unknown_character(tmp_path):
-    walled = _map(tmp_path, "#######\n#S.#.G#\n#..#..#\n#######\n")
+    header = "# n_agents: 2\n# max_steps: 20\n# routes: S->G\n"
+    walled = _map(tmp_path, header + "#######\n#S.#.G#\n#..#..#\n#######\n")
     with pytest.raises(ValueError, match="unreachable goal"):
-        to_run_config(compose_cfg(BASE[:1] + [f"env.map_file={walled}"] + BASE[2:]))
-    odd = _map(tmp_path, "#####\n#S?G#\n#####\n")
-    with pytest.raises(ValueError, match="unknown character '\\?'"):
-        to_run_config(compose_cfg(BASE[:1] + [f"env.map_file={odd}"] + BASE[2:]))
+        to_run_config(compose_cfg(["env=custom", f"env.map_file={walled}"]))
+    odd = _map(tmp_path, header + "#####\n#S?G#\n#####\n")
+    with pytest.raises(ValueError, match=re.escape(f"map file '{odd}', line 5, column 3: unknown character")):
+        to_run_config(compose_cfg(["env=custom", f"env.map_file={odd}"]))
 
 
-def test_map_keys_only_with_custom():
-    with pytest.raises(ValueError, match="env.map_file='x.txt' is not allowed: only read with env=custom"):
+def test_map_file_only_with_custom():
+    message = ("config env.map_file='x.txt' is not allowed: only read with env=custom (env.name=bottleneck "
+               "is the package's map): damac-train env=custom env.map_file=x.txt")
+    with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
         to_run_config(compose_cfg(["env.map_file=x.txt"]))

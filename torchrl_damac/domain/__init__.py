@@ -1,19 +1,22 @@
-"""Domain knowledge: the A* utility lambda of DAMAC (paper Algorithm 2) on a coarse grid, as TorchRL transforms.
+"""Domain knowledge: the A* utility lambda of DAMAC (paper Algorithm 2) on a coarse grid, as TorchRL
+transforms.
 
 * :mod:`.grid`: rasterise a :class:`~torchrl_damac.envs.Scenario` into an :class:`OccupancyGrid`.
 * :mod:`.fields`: shortest-path cost-to-go tables (scipy Dijkstra / BFS / user solver) and the
   normalisation ``lambda = 1 - c / (2 C_max)``.
 * :mod:`.transforms`: :class:`AStarLambda` (writes ``("agents", "lambda")``) and
   :class:`LambdaRewardShaping` (``reward += beta * lambda``).
-* :mod:`.figures`: pictures of the lambda field and a suggested path (``python -m torchrl_damac.domain.figures``).
+* :mod:`.figures`: pictures of the lambda field and a suggested path
+  (``python -m torchrl_damac.domain.figures``).
 """
 from .fields import (
-    GridIndex, LambdaField, SolverFn, grid_graph, lambda_of_cost, lookup_lambda, normalise_costs, solve_all_pairs,
+    GridIndex, LambdaField, SolverFn, grid_graph, lambda_of_cost, lookup_lambda, normalise_costs,
+    solve_all_pairs,
 )
 from .grid import OccupancyGrid, rasterise
 from .transforms import AStarLambda, LambdaRewardShaping
 
 __all__ = [
-    "AStarLambda", "GridIndex", "LambdaField", "LambdaRewardShaping", "OccupancyGrid", "SolverFn", "grid_graph",
-    "lambda_of_cost", "lookup_lambda", "normalise_costs", "rasterise", "solve_all_pairs",
+    "AStarLambda", "GridIndex", "LambdaField", "LambdaRewardShaping", "OccupancyGrid", "SolverFn",
+    "grid_graph", "lambda_of_cost", "lookup_lambda", "normalise_costs", "rasterise", "solve_all_pairs",
 ]

@@ -26,7 +26,8 @@ the scenario ("the largest possible cost within the environment"):
 
 .. math::
 
-    \\lambda = \\frac{(C_{max} - c) + C_{max}}{2 C_{max}} = 1 - \\frac{c}{2 C_{max}} \\in [1/2, 1] \\subset (0, 1]
+    \\lambda = \\frac{(C_{max} - c) + C_{max}}{2 C_{max}} = 1 - \\frac{c}{2 C_{max}}
+    \\in [1/2, 1] \\subset (0, 1]
 
 i.e. the path cost is turned into a utility ``C_max - c`` (>= 0), the largest cost is added and the
 sum is divided by ``2 C_max``. Then lambda is 1 exactly at the goal cell and strictly decreases with
@@ -34,8 +35,8 @@ the path cost. (The literal ``(c + C_max) / (2 C_max)`` would also lie in ``[1/2
 *grow* with the distance to the goal, rewarding agents for walking away from it, so it cannot be
 meant.) A cell from which the goal cell cannot be reached on the grid (a pocket off every
 spawn-to-goal route; construction checks that every spawn cell reaches every goal cell of its
-route) is given ``c = C_max``, the worst reachable value, ``lambda = 1/2``. If the grid has a single free cell,
-``C_max = 0`` and lambda is 1.
+route) is given ``c = C_max``, the worst reachable value, ``lambda = 1/2``. If the grid has a single
+free cell, ``C_max = 0`` and lambda is 1.
 
 ``floor`` generalises the ``1/2``: ``lambda = 1 - (1 - floor) c / C_max`` takes the value ``floor`` at
 ``c = C_max``; ``floor = 1/2`` (default) is Algorithm 2, ``floor = 0`` spreads lambda over ``[0, 1]``
@@ -54,7 +55,7 @@ import torch
 from scipy import sparse
 from scipy.sparse import csgraph
 
-from ..envs.scenario import RewardWeights, Scenario
+from ..scenario import RewardWeights, Scenario
 from .grid import OccupancyGrid, ResolutionError, rasterise
 
 __all__ = [
@@ -116,7 +117,8 @@ def grid_graph(grid: OccupancyGrid, connectivity: int = 8) -> sparse.csr_matrix:
     weight = np.concatenate([np.full(a.size, w) for a, _, w in pairs])
     n = grid.n_free
     graph = sparse.coo_matrix(
-        (np.concatenate([weight, weight]), (np.concatenate([src, dst]), np.concatenate([dst, src]))), shape=(n, n)
+        (np.concatenate([weight, weight]), (np.concatenate([src, dst]), np.concatenate([dst, src]))),
+        shape=(n, n),
     )
     return graph.tocsr()
 
@@ -238,8 +240,8 @@ def _explain_gap(scenario: Scenario, grid: OccupancyGrid, cell_a: int, cell_b: i
     flat = np.unique(rows * nx + cols)
     blocked = [grid.describe_cell(*divmod(int(f), nx)) for f in flat if not grid.free.reshape(-1)[f]]
     if blocked:
-        return ("no wall box crosses the straight line between them, but these cells on it are blocked (covered by "
-                "the walls inflated by the agent radius): " + "; ".join(blocked[:5]))
+        return ("no wall box crosses the straight line between them, but these cells on it are blocked "
+                "(covered by the walls inflated by the agent radius): " + "; ".join(blocked[:5]))
     return "no wall box crosses the straight line between them"
 
 
@@ -268,7 +270,8 @@ def check_routes(scenario: Scenario, grid: OccupancyGrid, cost: np.ndarray, conn
                 if blocked.any():
                     row, col = rows[blocked][0], cols[blocked][0]
                     raise ValueError(
-                        f"{where}: route {route.name!r} has a blocked {kind} cell: {grid.describe_cell(row, col)} "
+                        f"{where}: route {route.name!r} has a blocked {kind} cell: "
+                        f"{grid.describe_cell(row, col)} "
                         f"(in {kind} area box {box}) is blocked; {kind} cells must be free"
                     )
                 flat.append(rows * nx + cols)
@@ -279,10 +282,12 @@ def check_routes(scenario: Scenario, grid: OccupancyGrid, cost: np.ndarray, conn
             g, s = np.argwhere(~reach)[0]
             ga, sa = int(cells["goal"][g]), int(cells["spawn"][s])
             raise ValueError(
-                f"{where}: route {route.name!r} has an unreachable goal: goal {grid.describe_cell(*divmod(ga, nx))} "
-                f"cannot be reached from spawn {grid.describe_cell(*divmod(sa, nx))} on the {connectivity}-connected "
-                f"grid; {_explain_gap(scenario, grid, sa, ga)}. No passage between them is wider than an agent's "
-                f"diameter {2 * r}: widen one (the grid keeps every passage an agent fits through open)"
+                f"{where}: route {route.name!r} has an unreachable goal: "
+                f"goal {grid.describe_cell(*divmod(ga, nx))} "
+                f"cannot be reached from spawn {grid.describe_cell(*divmod(sa, nx))} "
+                f"on the {connectivity}-connected grid; {_explain_gap(scenario, grid, sa, ga)}. "
+                f"No passage between them is wider than an agent's diameter {2 * r}: "
+                f"widen one (the grid keeps every passage an agent fits through open)"
             )
 
 
@@ -370,7 +375,7 @@ class LambdaField:
 
     Raises:
         ValueError: bad resolution, connectivity or solver output; blocked spawn/goal cells; a goal
-        unreachable from its spawn area (see :func:`check_routes`).
+            unreachable from its spawn area (see :func:`check_routes`).
     """
 
     def __init__(
@@ -390,12 +395,14 @@ class LambdaField:
             scenario, resolution, self.connectivity, self.solver, max_table_entries, self.floor)
 
     def free_index_of(self, xy) -> np.ndarray:
-        """Free index ``[...]`` of the cell holding each point ``xy [..., 2]`` (nearest free cell if blocked)."""
+        """Free index ``[...]`` of the cell holding each point ``xy [..., 2]`` (nearest free cell if
+        blocked)."""
         row, col = self.grid.cell_of(xy)
         return self.grid.nearest_free[row * self.grid.shape[1] + col]
 
     def cost_grid(self, goal_xy) -> np.ndarray:
-        """Cost-to-go ``[ny, nx]`` from every cell to the goal cell of point ``goal_xy``; NaN at blocked cells."""
+        """Cost-to-go ``[ny, nx]`` from every cell to the goal cell of point ``goal_xy``; NaN at blocked
+        cells."""
         out = np.full(self.grid.free.size, np.nan)
         out[self.grid.free_cells] = self.cost[int(self.free_index_of(goal_xy))]
         return out.reshape(self.grid.shape)
@@ -403,7 +410,8 @@ class LambdaField:
     def lambda_grid(self, goal_xy) -> np.ndarray:
         """Lambda ``[ny, nx]`` (float64) over the map for the goal at ``goal_xy``; NaN at blocked cells."""
         cost = self.cost_grid(goal_xy)
-        return np.where(np.isnan(cost), np.nan, lambda_of_cost(np.where(np.isnan(cost), 0.0, cost), self.c_max, self.floor))
+        blocked = np.isnan(cost)
+        return np.where(blocked, np.nan, lambda_of_cost(np.where(blocked, 0.0, cost), self.c_max, self.floor))
 
     def path(self, start_xy, goal_xy) -> np.ndarray:
         """A shortest path from the cell of ``start_xy`` to the cell of ``goal_xy``: cell centres ``[L, 2]``.
@@ -431,7 +439,9 @@ class LambdaField:
                 neighbours = graph.indices[graph.indptr[here]:graph.indptr[here + 1]]
                 best = int(neighbours[np.argmin(self.cost[goal, neighbours])])
                 if not self.cost[goal, best] < self.cost[goal, here]:
-                    raise ValueError(f"the solver's field has a local minimum at free cell {here}; no descent path")
+                    raise ValueError(
+                        f"the solver's field has a local minimum at free cell {here}; no descent path"
+                    )
                 nodes.append(best)
         flat = self.grid.free_cells[np.asarray(nodes)]
         return self.grid.centre(*np.divmod(flat, self.grid.shape[1]))

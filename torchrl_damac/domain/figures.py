@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envs.scenario import SCENARIOS, Scenario, get_scenario
+from ..scenario import SCENARIOS, Scenario, get_scenario
 from .fields import LambdaField
 
 __all__ = ["corner_start_goal", "plot_lambda_field", "main"]
@@ -42,14 +42,16 @@ def plot_lambda_field(field: LambdaField, start, goal, ax=None):
     scenario, grid = field.scenario, field.grid
     if ax is None:
         width, height = scenario.size
-        _, ax = plt.subplots(figsize=(1.2 + 6.0 * width / max(width, height), 0.6 + 6.0 * height / max(width, height)))
+        side = max(width, height)
+        _, ax = plt.subplots(figsize=(1.2 + 6.0 * width / side, 0.6 + 6.0 * height / side))
     ny, nx = grid.shape
     (ox, oy), h = grid.origin, grid.resolution
     extent = (ox, ox + nx * h, oy, oy + ny * h)
     lam = np.ma.masked_invalid(field.lambda_grid(goal))
     cmap = plt.get_cmap("viridis").copy()
     cmap.set_bad("#d9d9d9")  # blocked cells
-    image = ax.imshow(lam, origin="lower", extent=extent, cmap=cmap, vmin=0.5, vmax=1.0, interpolation="nearest")
+    image = ax.imshow(lam, origin="lower", extent=extent, cmap=cmap, vmin=0.5, vmax=1.0,
+                      interpolation="nearest")
     for x0, y0, x1, y1 in scenario.wall_boxes:
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#3c3c46", edgecolor="none"))
     path = field.path(start, goal)
@@ -65,7 +67,8 @@ def plot_lambda_field(field: LambdaField, start, goal, ax=None):
     ax.set_ylabel("y")
     cost = field.cost[int(field.free_index_of(goal)), int(field.free_index_of(start))]
     ax.set_title(f"{scenario.name}: lambda for one goal (cell {h:g}, {field.connectivity}-connected)\n"
-                 f"suggested path: {len(path) - 1} moves, cost {cost:.3f}; C_max = {field.c_max:.3f}", fontsize=10)
+                 f"suggested path: {len(path) - 1} moves, cost {cost:.3f}; C_max = {field.c_max:.3f}",
+                 fontsize=10)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=9, frameon=False)
     ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03, label="lambda = 1 - c / (2 C_max)")
     return ax, path
@@ -75,7 +78,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
     parser.add_argument("--scenarios", nargs="+", default=sorted(SCENARIOS), help="scenario names")
-    parser.add_argument("--resolution", type=float, default=None, help="grid cell side (default: the map's cell)")
+    parser.add_argument("--resolution", type=float, default=None,
+                        help="grid cell side (default: the map's cell)")
     parser.add_argument("--connectivity", type=int, default=8, choices=(4, 8))
     args = parser.parse_args(argv)
 

@@ -44,7 +44,7 @@ from functools import cached_property
 import numpy as np
 from scipy import ndimage
 
-from ..envs.scenario import Box, Scenario
+from ..scenario import Box, Scenario
 
 __all__ = ["OccupancyGrid", "ResolutionError", "rasterise"]
 
@@ -116,7 +116,8 @@ class OccupancyGrid:
         return np.stack(np.broadcast_arrays(x, y), -1)
 
     def cell_of(self, xy) -> tuple[np.ndarray, np.ndarray]:
-        """``(row, col)`` int arrays ``[...]`` of the cells holding points ``xy [..., 2]`` (clamped to the grid)."""
+        """``(row, col)`` int arrays ``[...]`` of the cells holding points ``xy [..., 2]`` (clamped to the
+        grid)."""
         xy = np.asarray(xy, dtype=np.float64)
         ny, nx = self.shape
         col = np.clip(np.floor((xy[..., 0] - self.origin[0]) / self.resolution), 0, nx - 1).astype(np.int64)
@@ -124,7 +125,8 @@ class OccupancyGrid:
         return row, col
 
     def cells_meeting(self, box: Box) -> tuple[np.ndarray, np.ndarray]:
-        """``(rows, cols)`` of the cells that meet ``box`` in positive area (any cell it touches if it is flat)."""
+        """``(rows, cols)`` of the cells that meet ``box`` in positive area (any cell it touches if it is
+        flat)."""
         ny, nx = self.shape
         (ox, oy), h = self.origin, self.resolution
 
@@ -198,8 +200,10 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
     walls = np.asarray(scenario.wall_boxes, dtype=np.float64).reshape(-1, 4)
     edges_x, edges_y = x0 + np.arange(nx + 1) * h, y0 + np.arange(ny + 1) * h
     # every abscissa where F or a cell can change: cell edges, inflated wall edges, shrunk bounds
-    cuts_x = np.unique(np.concatenate([edges_x, walls[:, [0, 2]].ravel() + [-r, r] * len(walls), [x0 + r, x1 - r]]))
-    cuts_y = np.unique(np.concatenate([edges_y, walls[:, [1, 3]].ravel() + [-r, r] * len(walls), [y0 + r, y1 - r]]))
+    cuts_x = np.unique(np.concatenate([edges_x, walls[:, [0, 2]].ravel() + [-r, r] * len(walls),
+                                       [x0 + r, x1 - r]]))
+    cuts_y = np.unique(np.concatenate([edges_y, walls[:, [1, 3]].ravel() + [-r, r] * len(walls),
+                                       [y0 + r, y1 - r]]))
     cuts_x = cuts_x[(cuts_x >= edges_x[0]) & (cuts_x <= edges_x[-1])]
     cuts_y = cuts_y[(cuts_y >= edges_y[0]) & (cuts_y <= edges_y[-1])]
     mid_x, mid_y = (cuts_x[1:] + cuts_x[:-1]) / 2, (cuts_y[1:] + cuts_y[:-1]) / 2
@@ -209,7 +213,8 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
     # cells: free when one of their elementary rectangles is in F
     in_f = free_space(scenario, mid_x[None, :], mid_y[:, None])  # [Ky, Kx]
     free = np.zeros((ny, nx), dtype=bool)
-    np.logical_or.at(free, (row_of[:, None].repeat(len(mid_x), 1), col_of[None, :].repeat(len(mid_y), 0)), in_f)
+    np.logical_or.at(free, (row_of[:, None].repeat(len(mid_x), 1), col_of[None, :].repeat(len(mid_y), 0)),
+                     in_f)
     # common vertical sides x = edges_x[c + 1] of cells (r, c), (r, c + 1): cut at the y cuts
     side_x = free_space(scenario, edges_x[None, 1:-1], mid_y[:, None])  # [Ky, nx - 1]
     joined_x = np.zeros((ny, nx - 1), dtype=bool)
@@ -221,6 +226,8 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
     joined_y = joined_y.T & free[:-1, :] & free[1:, :]
     if not free.any():
         raise ValueError(
-            f"scenario {scenario.name!r} has no free space: walls inflated by the agent radius {r} cover the map"
+            f"scenario {scenario.name!r} has no free space: walls inflated by the agent radius {r} "
+            f"cover the map"
         )
-    return OccupancyGrid(origin=(float(x0), float(y0)), resolution=h, free=free, joined_x=joined_x, joined_y=joined_y)
+    return OccupancyGrid(origin=(float(x0), float(y0)), resolution=h, free=free, joined_x=joined_x,
+                         joined_y=joined_y)

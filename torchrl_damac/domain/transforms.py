@@ -1,5 +1,6 @@
-"""The domain knowledge as TorchRL transforms: :class:`AStarLambda` writes lambda, :class:`LambdaRewardShaping`
-adds ``beta * lambda`` to the reward so that any TorchRL loss can use the same knowledge ("X + lambda").
+"""The domain knowledge as TorchRL transforms: :class:`AStarLambda` writes lambda,
+:class:`LambdaRewardShaping` adds ``beta * lambda`` to the reward so that any TorchRL loss can use the
+same knowledge ("X + lambda").
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from tensordict.utils import NestedKey
 from torchrl.data import Bounded, Composite
 from torchrl.envs.transforms import Transform
 
-from ..envs.scenario import Scenario, get_scenario
+from ..scenario import Scenario, get_scenario
 from .fields import DEFAULT_MAX_TABLE_ENTRIES, GridIndex, LambdaField, Solver, lookup_lambda
 
 __all__ = ["AStarLambda", "LambdaRewardShaping"]
@@ -168,7 +169,8 @@ class AStarLambda(Transform):
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:
         position = observation_spec[self.position_key]
         observation_spec[self.out_key] = Bounded(  # lambda in [floor, 1]: floor at the largest path cost
-            low=float(self.field.floor), high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype, device=position.device,
+            low=float(self.field.floor), high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype,
+            device=position.device,
         )
         return observation_spec
 
@@ -201,8 +203,11 @@ class LambdaRewardShaping(Transform):
         reward_key: NestedKey = ("agents", "reward"),
         reading: str = "next",
     ):
-        if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not (math.isfinite(beta) and beta >= 0):
-            raise ValueError(f"beta must be a finite number >= 0 (weight of lambda in the reward), got {beta!r}")
+        if (isinstance(beta, bool) or not isinstance(beta, (int, float))
+                or not (math.isfinite(beta) and beta >= 0)):
+            raise ValueError(
+                f"beta must be a finite number >= 0 (weight of lambda in the reward), got {beta!r}"
+            )
         if reading not in self.READINGS:
             raise ValueError(f"reading must be one of {list(self.READINGS)}, got {reading!r}")
         lambda_key, reward_key = _as_key(lambda_key), _as_key(reward_key)
@@ -228,14 +233,17 @@ class LambdaRewardShaping(Transform):
         reward = reward_dest.get(self.reward_key)
         if reward.shape != lam.shape:
             raise ValueError(
-                f"reward {self.reward_key!r} has shape {list(reward.shape)} but lambda {self.lambda_key!r} has "
+                f"reward {self.reward_key!r} has shape {list(reward.shape)} "
+                f"but lambda {self.lambda_key!r} has "
                 f"shape {list(lam.shape)}; they must match"
             )
         reward_dest.set(self.reward_key, reward + self.beta * lam)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         if self.reading != "next":
-            raise RuntimeError("LambdaRewardShaping(reading='current') needs the root data; it runs in _step only")
+            raise RuntimeError(
+                "LambdaRewardShaping(reading='current') needs the root data; it runs in _step only"
+            )
         self._shape(next_tensordict, next_tensordict)
         return next_tensordict
 

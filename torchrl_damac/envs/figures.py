@@ -17,7 +17,7 @@ import torch  # noqa: E402
 from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
 from .render import AGENT_COLOURS  # noqa: E402
-from .scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
+from ..scenario import SCENARIOS, Scenario, get_scenario  # noqa: E402
 from .world import NavigationWorld  # noqa: E402
 
 __all__ = ["draw_layout", "main"]
@@ -38,7 +38,8 @@ def draw_layout(ax, scenario: Scenario, seed: int = 0) -> None:
             ax.add_patch(Rectangle((bx0, by0), bx1 - bx0, by1 - by0, facecolor="none", hatch="///",
                                    edgecolor=style["facecolor"], linewidth=0, zorder=2))
     for bx0, by0, bx1, by1 in scenario.wall_boxes:
-        ax.add_patch(Rectangle((bx0, by0), bx1 - bx0, by1 - by0, facecolor="#3c3c46", edgecolor="none", zorder=3))
+        ax.add_patch(Rectangle((bx0, by0), bx1 - bx0, by1 - by0, facecolor="#3c3c46", edgecolor="none",
+                               zorder=3))
     world = NavigationWorld(scenario, n_rays=0, dtype=torch.float64)
     start, goal = world.sample_episode(1, torch.Generator().manual_seed(seed))
     colours = AGENT_COLOURS[np.arange(scenario.n_agents) % len(AGENT_COLOURS)] / 255.0
@@ -62,9 +63,12 @@ def main(argv=None) -> None:
     parser.add_argument("--out", default="docs/img", help="folder for scenarios.png")
     parser.add_argument("--seed", type=int, default=0, help="seed of the sampled episode start")
     args = parser.parse_args(argv)
-    scenarios = [get_scenario(name) for name in SCENARIOS]
+    first = ("crossing_corridor", "bottleneck", "open_room")  # the paper's Fig. 1 order, then any added map
+    names = sorted(SCENARIOS, key=lambda name: (first.index(name) if name in first else len(first), name))
+    scenarios = [get_scenario(name) for name in names]
     widths = [s.size[0] for s in scenarios]
-    fig, axes = plt.subplots(1, len(scenarios), figsize=(3.2 * sum(widths) / max(s.size[1] for s in scenarios) + 1, 3.8),
+    height = max(s.size[1] for s in scenarios)
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(3.2 * sum(widths) / height + 1, 3.8),
                              gridspec_kw={"width_ratios": widths})
     for ax, scenario in zip(np.atleast_1d(axes), scenarios):
         draw_layout(ax, scenario, seed=args.seed)
@@ -76,7 +80,8 @@ def main(argv=None) -> None:
                         Patch(facecolor="none", hatch="///", edgecolor=_AREA_STYLES[1]["facecolor"],
                               label="goal area (route 2)")],
                loc="lower center", ncol=5, fontsize=7, frameon=False)
-    fig.suptitle("Agents (large discs) and their goals (small discs of the same colour), one sampled start", fontsize=9)
+    fig.suptitle("Agents (large discs) and their goals (small discs of the same colour), one sampled start",
+                 fontsize=9)
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

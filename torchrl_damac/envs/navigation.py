@@ -11,14 +11,18 @@ Keys (group ``"agents"``, batch ``[num_envs]``), as in the public contract:
 """
 from __future__ import annotations
 
+import dataclasses
+import inspect
+
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, TransformedEnv
 
+from ..domain import AStarLambda
+from ..scenario import Scenario, get_scenario
 from .physics import MPEConstants
 from .render import render_frames
-from .scenario import Scenario, get_scenario
 from .world import N_ACTIONS, NavigationWorld
 
 __all__ = ["NavigationEnv", "make_env"]
@@ -108,7 +112,8 @@ class NavigationEnv(EnvBase):
             ),
         )
         self.full_action_spec_unbatched = Composite(
-            agents=Composite(action=Categorical(N_ACTIONS, shape=(n,), dtype=torch.int64, device=dev), shape=(n,))
+            agents=Composite(action=Categorical(N_ACTIONS, shape=(n,), dtype=torch.int64, device=dev),
+                             shape=(n,))
         )
         self.full_reward_spec_unbatched = Composite(
             agents=Composite(reward=Unbounded(shape=(n, 1), **f), shape=(n,))
@@ -171,10 +176,12 @@ class NavigationEnv(EnvBase):
         k = self.repeat_episodes
         if B % k:
             raise ValueError(f"repeat_episodes={k} must divide the batch of {B} envs")
-        start, goal = self.world.sample_episode(B // k, self._generator, separate=self.separate_spawns)  # [B/k, n, 2]
+        # [B/k, n, 2] each
+        start, goal = self.world.sample_episode(B // k, self._generator, separate=self.separate_spawns)
         if k > 1:
             start, goal = start.repeat(k, 1, 1), goal.repeat(k, 1, 1)  # [B, n, 2] each
-        fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0).contiguous()  # [6, n, B]
+        # [6, n, B]
+        fresh = torch.cat((start, torch.zeros_like(start), goal), -1).permute(2, 1, 0).contiguous()
         mask = None
         if tensordict is not None and "_reset" in tensordict.keys():
             mask = tensordict.get("_reset").reshape(B)
@@ -238,7 +245,8 @@ class NavigationEnv(EnvBase):
         self.state = torch.cat((pos, vel, goal), -1).permute(2, 1, 0).contiguous()
         self._goal = goal.clone()
         if steps is not None:
-            self.steps = torch.as_tensor(steps, device=self.device, dtype=torch.int64).reshape_as(self.steps).clone()
+            steps = torch.as_tensor(steps, device=self.device, dtype=torch.int64)
+            self.steps = steps.reshape_as(self.steps).clone()
 
     def snapshot(self) -> dict:
         """Everything needed to continue exactly from here: state, goals, step counters, RNG."""
@@ -280,31 +288,29 @@ def make_env(
             ``("agents", "lambda")``.
         lambda_kwargs: options of that transform.
         **overrides: :class:`NavigationEnv` options (``dtype``, ``integrator``, ``max_speed``, ``n_rays``,
-            ``compile_step``, ``separate_spawns``, ...) and :class:`Scenario` fields (``n_agents``, ``max_steps``, ``reward``, ...).
+            ``compile_step``, ``separate_spawns``, ...) and :class:`Scenario` fields (``n_agents``,
+            ``max_steps``, ``reward``, ...).
 
     Returns:
         A TorchRL ``EnvBase`` (a ``TransformedEnv`` when ``domain_knowledge`` is set).
     """
-    import dataclasses
-    import inspect
-
     env_options = set(inspect.signature(NavigationEnv.__init__).parameters) - {"self", "scenario"}
     scenario_fields = {f.name for f in dataclasses.fields(Scenario)} - {"name"}
     unknown = sorted(set(overrides) - env_options - scenario_fields)
     if unknown:
         raise ValueError(
-            f"unknown option(s) {unknown} for make_env; env options are {sorted(env_options - {'num_envs', 'device', 'seed'})}"
+            f"unknown option(s) {unknown} for make_env; "
+            f"env options are {sorted(env_options - {'num_envs', 'device', 'seed'})}"
             f", scenario fields are {sorted(scenario_fields)}"
         )
     scenario_over = {k: v for k, v in overrides.items() if k in scenario_fields}
     env_over = {k: v for k, v in overrides.items() if k in env_options}
-    env = NavigationEnv(get_scenario(scenario, **scenario_over), num_envs=num_envs, device=device, seed=seed, **env_over)
+    env = NavigationEnv(get_scenario(scenario, **scenario_over), num_envs=num_envs, device=device, seed=seed,
+                        **env_over)
     if domain_knowledge:
-        from torchrl.envs import TransformedEnv
-
-        from ..domain import AStarLambda
-
         env = TransformedEnv(env, AStarLambda(env.scenario, **(lambda_kwargs or {})))
     elif lambda_kwargs:
-        raise ValueError("lambda_kwargs given but domain_knowledge=False; set domain_knowledge=True to use them")
+        raise ValueError(
+            "lambda_kwargs given but domain_knowledge=False; set domain_knowledge=True to use them"
+        )
     return env

@@ -34,8 +34,8 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 from tensordict import TensorDict
 
+from ..scenario import Scenario
 from .navigation import NavigationEnv, make_env
-from .scenario import Scenario
 from .world import N_ACTIONS
 
 __all__ = ["NavigationParallelEnv", "make_parallel_env", "parallel_env", "env"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .scenario import Scenario
+from ..scenario import Scenario
 
 __all__ = ["AGENT_COLOURS", "render_frames"]
 

@@ -49,8 +49,10 @@ def ray_distances(
         t2 = (hi - p) * inv
         parallel = d == 0
         inside_slab = (p > lo) & (p < hi)
-        t_min = torch.where(parallel, torch.where(inside_slab, -float("inf"), float("inf")), torch.minimum(t1, t2))
-        t_max = torch.where(parallel, torch.where(inside_slab, float("inf"), -float("inf")), torch.maximum(t1, t2))
+        t_min = torch.where(parallel, torch.where(inside_slab, -float("inf"), float("inf")),
+                            torch.minimum(t1, t2))
+        t_max = torch.where(parallel, torch.where(inside_slab, float("inf"), -float("inf")),
+                            torch.maximum(t1, t2))
         t_near = t_min.amax(-1)  # [P, K, W]
         t_far = t_max.amin(-1)
         hit = (t_near <= t_far) & (t_far > 0)
@@ -81,7 +83,8 @@ class RangeTable:
         self.ny = max(1, math.ceil((bounds[3] - bounds[1]) / resolution))
         xs = self.x0 + (torch.arange(self.nx, dtype=torch.float64) + 0.5) * resolution
         ys = self.y0 + (torch.arange(self.ny, dtype=torch.float64) + 0.5) * resolution
-        grid = torch.stack(torch.meshgrid(ys, xs, indexing="ij")[::-1], -1).reshape(-1, 2)  # row-major over (y, x)
+        # row-major over (y, x)
+        grid = torch.stack(torch.meshgrid(ys, xs, indexing="ij")[::-1], -1).reshape(-1, 2)
         self.directions = ray_directions(n_rays, torch.float64)
         if n_rays:
             table = ray_distances(grid, boxes.to(torch.float64), self.directions, max_range)

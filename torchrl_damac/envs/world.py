@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import torch
 
+from ..scenario import Scenario
 from .physics import (
     ACTION_DIRECTIONS,
     MPEConstants,
@@ -34,7 +35,6 @@ from .physics import (
     integrate,
     wall_contact_forces,
 )
-from .scenario import Scenario
 from .sensors import RangeTable
 
 __all__ = ["NavigationWorld", "N_ACTIONS"]
@@ -84,7 +84,8 @@ class NavigationWorld:
         self.inflated = (self.walls + torch.tensor([-r, -r, r, r], **fkw)).contiguous()
         b = scenario.bounds
         self.free_bounds = (b[0] + r, b[1] + r, b[2] - r, b[3] - r)
-        self.range_table = RangeTable(b, scenario.solid_boxes, self.n_rays, self.sensor_range, sensor_resolution)
+        self.range_table = RangeTable(b, scenario.solid_boxes, self.n_rays, self.sensor_range,
+                                      sensor_resolution)
         self.range_table.to(self.device, dtype)
         # flat indices i * n + j of the pairs j != i, agent-major: [n (n - 1)]
         pairs = torch.arange(n * n).reshape(n, n)
@@ -104,7 +105,8 @@ class NavigationWorld:
             weights = torch.zeros(len(areas), s_max, dtype=torch.float64)
             for k, area in enumerate(areas):
                 for s, (x0, y0, x1, y1) in enumerate(area):
-                    boxes[k, s] = torch.tensor((x0 + r, y0 + r, x1 - r, y1 - r))  # centres keep the disc inside
+                    # centres keep the disc inside
+                    boxes[k, s] = torch.tensor((x0 + r, y0 + r, x1 - r, y1 - r))
                     weights[k, s] = (x1 - x0) * (y1 - y0)
             setattr(self, f"_{kind}_boxes", boxes.to(**fkw))
             setattr(self, f"_{kind}_weights", (weights / weights.sum(-1, keepdim=True)).to(**fkw))
@@ -175,7 +177,8 @@ class NavigationWorld:
         # rel[i, j] = p_j - p_i for the pairs j != i: [n (n - 1), B]
         rel_x = (x.unsqueeze(0) - x.unsqueeze(1)).flatten(0, 1)[self.others_flat]
         rel_y = (y.unsqueeze(0) - y.unsqueeze(1)).flatten(0, 1)[self.others_flat]
-        others = torch.stack((rel_x, rel_y), -1).reshape(n, n - 1, x.shape[-1], 2).permute(0, 2, 1, 3)  # [n, B, n-1, 2]
+        # [n, B, n-1, 2]
+        others = torch.stack((rel_x, rel_y), -1).reshape(n, n - 1, x.shape[-1], 2).permute(0, 2, 1, 3)
         parts = [own, others.flatten(-2)]
         if self.n_rays:
             parts.append(self.range_table.lookup(x, y) * (1.0 / self.sensor_range))  # [n, B, K]
@@ -189,7 +192,8 @@ class NavigationWorld:
         return dist, collisions, dist < self.scenario.goal_radius
 
     def reward(self, x, y, gx, gy) -> torch.Tensor:
-        """Per-agent reward ``[B, n]`` at the state given as planes ``[n, B]`` (formula in the module docstring)."""
+        """Per-agent reward ``[B, n]`` at the state given as planes ``[n, B]`` (formula in the module
+        docstring)."""
         w = self.scenario.reward
         dist, collisions, at_goal = self.events(x, y, gx, gy)
         team = at_goal.sum(0, keepdim=True).to(x.dtype)  # [1, B]: agents at their goal, given to all

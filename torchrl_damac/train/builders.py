@@ -6,56 +6,73 @@ from pathlib import Path
 
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
-from ..envs import Scenario, get_scenario, make_env
+from ..envs import make_env
+from ..scenario import REQUIRED_SETTINGS, SCENARIOS, Scenario, parse_map
 from .config import CUSTOM, RunConfig
 
 __all__ = ["build_env", "build_buffer", "build_scenario", "scenario_overrides"]
 
+#: the ``env.*`` keys that override a map file's header (``None``: the header's value)
+MAP_KEYS = ("n_agents", "max_steps", "routes", "agent_radius", "cell_size")
+
 
 def scenario_overrides(cfg: RunConfig) -> dict:
-    """The scenario fields a config changes (``max_steps``, ``n_agents``)."""
-    over = {}
-    if cfg.env.max_steps is not None:
-        over["max_steps"] = cfg.env.max_steps
-    if cfg.env.n_agents is not None:
-        over["n_agents"] = cfg.env.n_agents
-    return over
+    """The map settings a config changes (``env.max_steps``, ``env.n_agents``, ... that are not null)."""
+    return {key: getattr(cfg.env, key) for key in MAP_KEYS if getattr(cfg.env, key) is not None}
 
 
 def build_scenario(cfg: RunConfig) -> Scenario:
-    """The config's :class:`Scenario`: a registered one with ``env.*`` overrides, or ``env=custom``'s map file.
+    """The config's :class:`Scenario`: the map file of ``env.name`` (a map of the package) or of
+    ``env.map_file`` (``env=custom``), its header's settings overridden by the ``env.*`` keys that are set.
 
     Raises:
-        ValueError: naming the config key, for a missing or unreadable map file, routes that are
-            missing or name an area the map lacks, a custom map without ``env.n_agents`` or
-            ``env.max_steps``, or a bad map (unknown character, unequal rows).
+        ValueError: naming the config key, for a missing or unreadable map file, a setting that neither
+            the map's header nor the config gives, routes that name an area the map lacks, or a bad map
+            file (a bad header line, an unknown character, unequal rows: with its line).
     """
     e = cfg.env
     over = scenario_overrides(cfg)
-    if e.agent_radius is not None:
-        over["agent_radius"] = e.agent_radius
     if e.name != CUSTOM:
-        return get_scenario(e.name, **over)
-    if e.map_file is None:
-        raise ValueError(f"config env.map_file=None is not allowed with env={CUSTOM}: give the path of an ASCII map "
-                         "('#' wall, '.' free, letters name areas), e.g. env.map_file=docs/maps/two_doors.txt")
-    path = Path(e.map_file).expanduser()
-    if not path.is_file():
-        raise ValueError(f"config env.map_file={e.map_file!r} is not allowed: no such file (from {Path.cwd()})")
-    for key in ("n_agents", "max_steps"):
-        if getattr(e, key) is None:
-            raise ValueError(f"config env.{key} is required with env={CUSTOM} (a map file has no default), "
-                             f"e.g. env.{key}={dict(n_agents=2, max_steps=100)[key]}")
-    routes = e.routes or []
-    if not routes or any(len(r) != 2 or not all(isinstance(c, str) and len(c) == 1 for c in r) for r in routes):
-        raise ValueError(f"config env.routes={e.routes!r} is not allowed: give [spawn letter, goal letter] pairs "
-                         "of the map's areas, e.g. env.routes='[[S,G]]'")
-    over.setdefault("agent_radius", 0.075)
+        path, key, where = SCENARIOS[e.name], f"env.name={e.name!r}", f"with env.name={e.name}"
+    elif e.map_file is None:
+        raise ValueError(f"config env.map_file=None is not allowed with env={CUSTOM}: give the path of a map "
+                         "file (a header of settings, then an ASCII map: '#' wall, '.' free, letters name "
+                         "areas), e.g. env.map_file=docs/maps/two_doors.txt")
+    else:
+        path, key, where = Path(e.map_file).expanduser(), f"env.map_file={e.map_file!r}", f"with env={CUSTOM}"
+        if not path.is_file():
+            raise ValueError(f"config env.map_file={e.map_file!r} is not allowed: no such file "
+                             f"(from {Path.cwd()})")
+    source = f"map file {(path.name if e.name != CUSTOM else e.map_file)!r}"
     try:
-        return Scenario.from_ascii(path.stem, path.read_text(), routes=[tuple(r) for r in routes],
-                                   cell_size=e.cell_size, **over)
+        text = path.read_text()
+        parsed = parse_map(text, source)
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ValueError(f"config {key}: {err}") from None
+    for setting in REQUIRED_SETTINGS:
+        if setting not in over and setting not in parsed.settings:
+            example = {"n_agents": "2", "max_steps": "100", "routes": "S->G"}[setting]
+            value = {"routes": "'[[S,G]]'"}.get(setting, example)
+            raise ValueError(f"config env.{setting} is required {where}: the {source} has no "
+                             f"'# {setting}: {example}' header line (add it above the map, or give "
+                             f"env.{setting}={value})")
+    if "routes" in over:
+        routes = e.routes
+        if not routes or any(not isinstance(r, (list, tuple)) or len(r) != 2
+                             or not all(isinstance(c, str) and len(c) == 1 for c in r) for r in routes):
+            raise ValueError(f"config env.routes={e.routes!r} is not allowed: give [spawn letter, goal "
+                             "letter] pairs of the map's areas, e.g. env.routes='[[S,G]]', or null for the "
+                             "map's own")
+        for route in routes:
+            for letter in route:
+                if letter not in parsed.areas:
+                    raise ValueError(f"config env.routes={e.routes!r} is not allowed: route {tuple(route)!r} "
+                                     f"names area {letter!r}, but the map has areas {list(parsed.areas)}")
+    try:
+        return Scenario.from_map(path.stem, text, source=source, **over)
     except ValueError as err:
-        raise ValueError(f"config env.map_file={e.map_file!r}: {err}") from None
+        given = "".join(f" env.{k}={v!r}" for k, v in over.items())
+        raise ValueError(f"config {key}{given}: {err}") from None
 
 
 def build_env(cfg: RunConfig, num_envs: int, seed: int):

@@ -2,8 +2,9 @@
 
 The dataclasses mirror ``conf/``: ``conf/env/*.yaml`` fills :class:`EnvConfig`, ``conf/algo/<name>.yaml``
 the algorithm's own config (a subclass of :class:`~torchrl_damac.algorithms.AlgoConfig`, in
-``torchrl_damac/algorithms/<name>.py``), ``conf/logger/*.yaml`` :class:`LoggerConfig` and ``conf/experiment/*.yaml`` the
-:class:`TrainConfig` (under ``train``). They are registered with Hydra's ConfigStore as schemas, so a
+``torchrl_damac/algorithms/<name>.py``), ``conf/logger/*.yaml`` :class:`LoggerConfig` and
+``conf/experiment/*.yaml`` the :class:`TrainConfig` (under ``train``). They are registered with
+Hydra's ConfigStore as schemas, so a
 key that does not exist is an error at composition; :meth:`RunConfig.validate` then checks values.
 Everything below ``train/`` takes these dataclasses, so a run can be configured without Hydra::
 
@@ -19,9 +20,10 @@ from typing import List, Optional
 import torch
 
 from ..algorithms import ALGORITHMS, AlgoConfig, DamacConfig, config_class
+from ..scenario import MAPS_DIR, SCENARIOS
 
-__all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS", "register_configs",
-           "run_schema"]
+__all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS",
+           "register_configs", "run_schema"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
 #: train.figures: which figures a run writes at its end
@@ -30,24 +32,31 @@ FIGURES = ("all", "rollout", "none")
 
 @dataclass
 class EnvConfig:
-    """Scenario and environment options."""
+    """Scenario and environment options.
 
-    name: str = "bottleneck"  # bottleneck | crossing_corridor | open_room | custom (an ASCII map file)
+    ``name`` is a map of the package (``torchrl_damac/envs/maps/<name>.txt``: bottleneck, crossing_corridor,
+    open_room, ...) or ``custom``, the map file at ``map_file``. A map file carries its own settings in its
+    header (``# n_agents: 3``, ``# max_steps: 200``, ``# routes: S->G``, ...; ``docs/guide/maps.md``); the
+    keys below that are ``None`` keep the header's value, any other value overrides it.
+    """
+
+    name: str = "bottleneck"  # a map of torchrl_damac/envs/maps/ (its file's stem) | custom (env.map_file)
     num_envs: int = 8  # parallel rollouts (the paper: 8)
-    max_steps: Optional[int] = None  # episode length; None keeps the scenario's (400 / 200)
-    n_agents: Optional[int] = None  # None keeps the scenario's (6 / 3)
+    max_steps: Optional[int] = None  # episode length; None keeps the map's (400 / 200)
+    n_agents: Optional[int] = None  # None keeps the map's (6 / 3)
     integrator: str = "velocity_first"  # velocity_first (original MPE) | position_first (mpe2)
     compile_step: bool = False  # torch.compile the physics step (pays off at many envs)
     separate_spawns: bool = True  # redraw overlapping starts (false: independent draws, as MPE)
     lambda_resolution: Optional[float] = None  # lambda grid cell side; None = the map's cell
     lambda_connectivity: int = 8  # 4 or 8
     lambda_floor: float = 0.5  # lambda at the largest path cost; 0.5 is Algorithm 2, 0 spreads it over [0, 1]
-    # env=custom: an ASCII map file ('#' wall, '.' free, letters name areas), its routes as
-    # [spawn letter, goal letter] pairs, the disc radius and the map's cell side (world units)
+    # env=custom: the path of a map file (header and ASCII map: '#' wall, '.' free, letters name areas)
     map_file: Optional[str] = None
+    # these override the map's header; None keeps it: [[spawn letter, goal letter], ...], the disc radius
+    # and the side of one map character (world units)
     routes: Optional[List[List[str]]] = None
-    agent_radius: Optional[float] = None  # None keeps the scenario's (0.075; custom maps too)
-    cell_size: float = 0.25
+    agent_radius: Optional[float] = None  # None keeps the map's (0.075 in the paper's maps)
+    cell_size: Optional[float] = None  # None keeps the map's (0.25 in the paper's maps)
 
 
 @dataclass
@@ -71,7 +80,8 @@ class TrainConfig:
     checkpoint_buffer: bool = True  # save the replay buffer with the checkpoint (exact resume)
     heatmap_episodes: int = 8  # evaluation episodes whose positions make one heatmap
     # figures written at the end: all (reward_curve.png, heatmaps.png, rollout.gif) | rollout (the GIF
-    # only: tiny sweeps whose figures are drawn across runs) | none; the CSVs and trajectories are always written
+    # only: tiny sweeps whose figures are drawn across runs) | none; the CSVs and trajectories are
+    # always written
     figures: str = "all"
     progress: bool = True  # tqdm progress bar
     threads: int = 1  # torch intra-op threads
@@ -101,25 +111,23 @@ class RunConfig:
 
     def validate(self) -> "RunConfig":
         """Raise ``ValueError`` naming the first bad value and what is allowed."""
-        from ..envs import SCENARIOS
-
         def bad(key, value, allowed):
             raise ValueError(f"config {key}={value!r} is not allowed: {allowed}")
 
         e, a, t, lg = self.env, self.algo, self.train, self.logger
         if e.name != CUSTOM and e.name not in SCENARIOS:
-            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)}, or {CUSTOM} with env.map_file")
-        if e.name != CUSTOM:
-            for key in ("map_file", "routes"):
-                if getattr(e, key) is not None:
-                    bad(f"env.{key}", getattr(e, key), f"only read with env={CUSTOM} (an ASCII map of your own)")
+            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), or "
+                f"{CUSTOM} with env.map_file=PATH (a map file of your own)")
+        if e.name != CUSTOM and e.map_file is not None:
+            bad("env.map_file", e.map_file, f"only read with env={CUSTOM} (env.name={e.name} is the "
+                f"package's map): damac-train env={CUSTOM} env.map_file={e.map_file}")
         if e.agent_radius is not None and not e.agent_radius > 0:
             bad("env.agent_radius", e.agent_radius, "must be > 0 or null")
         if e.num_envs < 1:
             bad("env.num_envs", e.num_envs, "must be >= 1")
-        if not (math.isfinite(e.cell_size) and e.cell_size > 0):
+        if e.cell_size is not None and not (math.isfinite(e.cell_size) and e.cell_size > 0):
             bad("env.cell_size", e.cell_size,
-                "must be a finite number > 0 (the side of one map character, world units)")
+                "must be a finite number > 0 (the side of one map character, world units) or null")
         if e.max_steps is not None and e.max_steps < 1:
             bad("env.max_steps", e.max_steps, "must be >= 1 or null")
         if e.integrator not in ("velocity_first", "position_first"):
@@ -160,7 +168,8 @@ class RunConfig:
             raise ValueError(f"config device={self.device!r} is not a torch device: {err}") from None
         if device.type == "cuda" and (not torch.cuda.is_available()
                                       or (device.index or 0) >= torch.cuda.device_count()):
-            bad("device", self.device, f"CUDA devices available here: {torch.cuda.device_count()}; use device=cpu")
+            bad("device", self.device,
+                f"CUDA devices available here: {torch.cuda.device_count()}; use device=cpu")
         if device.type not in ("cpu", "cuda", "mps"):
             bad("device", self.device, "cpu, cuda[:k] or mps")
         if device.type == "mps" and not torch.backends.mps.is_available():
@@ -176,6 +185,10 @@ class RunConfig:
         from .builders import build_scenario
 
         scenario = build_scenario(self)
+        # the map's own, recorded (the key's default was 0.25 before map files had headers: runs saved
+        # then compare equal on resume=auto)
+        if self.env.cell_size is None:
+            self.env.cell_size = scenario.cell_size
         try:  # raises on a blocked or unreachable goal, a resolution too fine or too coarse for the map
             LambdaField(scenario, self.env.lambda_resolution, self.env.lambda_connectivity,
                         floor=self.env.lambda_floor)
@@ -188,11 +201,13 @@ class RunConfig:
         capacity = max(scenario.spawn_capacity(), 1)  # one agent alone never needs redrawing
         if self.env.separate_spawns and scenario.n_agents > capacity:
             # the start sampler would fail at the first reset, after the run directory is written
-            if self.env.n_agents is None and self.env.agent_radius is not None:  # the scenario's agents, larger
+            # the scenario's agents, larger
+            if self.env.n_agents is None and self.env.agent_radius is not None:
                 raise ValueError(f"config env.agent_radius={self.env.agent_radius!r} is not allowed: "
-                                 f"{scenario.name}'s spawn areas fit {capacity} such agents, not {scenario.n_agents}")
-            raise ValueError(f"config env.n_agents={scenario.n_agents} is not allowed: must be <= {capacity} (what "
-                             f"{scenario.name}'s spawn areas fit)")
+                                 f"{scenario.name}'s spawn areas fit {capacity} such agents, "
+                                 f"not {scenario.n_agents}")
+            raise ValueError(f"config env.n_agents={scenario.n_agents} is not allowed: "
+                             f"must be <= {capacity} (what {scenario.name}'s spawn areas fit)")
         steps = self.train.steps_per_batch
         if steps is not None and scenario.max_steps % steps:
             divisors = [d for d in range(1, min(scenario.max_steps, 50) + 1) if scenario.max_steps % d == 0]
