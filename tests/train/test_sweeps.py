@@ -115,7 +115,10 @@ def test_a_finished_run_kept_without_its_checkpoint_is_skipped_not_retrained(tmp
     """A sweep committed to git keeps its runs' tables and ``finished.json`` but not ``checkpoint.pt``."""
     run_dir = tmp_path / "run"
     assert _app(run_dir, "train.episodes=2").returncode == 0
-    assert json.loads((run_dir / "finished.json").read_text())["episodes"] == 2
+    finished = json.loads((run_dir / "finished.json").read_text())
+    assert finished["episodes"] == 2
+    # where it was made, for the manifest of committed runs
+    assert set(finished["provenance"]) == {"commit", "machine", "device", "torch", "torchrl"}
     (run_dir / "checkpoint.pt").unlink()
     files = {p: p.read_bytes() for p in run_dir.rglob("*") if p.is_file() and ".hydra" not in p.parts}
     again = _app(run_dir, "train.episodes=2")

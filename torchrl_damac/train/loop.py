@@ -471,10 +471,14 @@ class Trainer:
 
     def _write_finished_marker(self) -> None:
         """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or
-        not); each replica's first, the run directory's last, each written atomically."""
+        not), and where it was made (:func:`~torchrl_damac.train.provenance.provenance`: commit, machine,
+        versions); each replica's first, the run directory's last, each written atomically."""
         from .app import FINISHED_MARKER
 
+        from .provenance import provenance
+
         done = {k: self.counters[k] for k in ("episodes", "env_steps", "updates") if k in self.counters}
+        done["provenance"] = provenance(str(self.cfg.device))
         replica_dirs = [r.run_dir for r in self.records if r.run_dir != self.run_dir]
         for run_dir in [*replica_dirs, self.run_dir]:
             _write_atomically(run_dir / FINISHED_MARKER,
