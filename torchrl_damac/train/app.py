@@ -25,29 +25,31 @@ import sys
 import typing
 from pathlib import Path
 
-__all__ = ["main", "resumed_config", "run", "to_run_config", "CONFIG_GROUPS"]
+from .checkpoints import FINISHED_MARKER
+
+__all__ = ["main", "resumed_config", "run", "CONFIG_GROUPS"]
 
 #: the config groups of ``conf/``; a resumed run cannot switch them
 CONFIG_GROUPS = ("env", "algo", "logger", "experiment", "method")
 
 #: ``resume=auto``: continue in this run's own directory if it holds a checkpoint, else start there
 AUTO_RESUME = "auto"
-#: written into a run directory when a run has trained all its episodes: ``{"episodes", "env_steps",
-#: "updates"}``; with it, ``resume=auto`` skips the run even if its checkpoint.pt was not kept
-FINISHED_MARKER = "finished.json"
 
 
-def to_run_config(dict_config):
-    """A composed Hydra/OmegaConf config -> :class:`RunConfig` (typed, then validated)."""
-    from omegaconf import OmegaConf
+def __getattr__(name: str):
+    """``to_run_config`` lives in :mod:`.config` (typed configs pull in torch): imported when first asked
+    for, so the app's early errors stay quick."""
+    if name == "to_run_config":
+        from .config import to_run_config
 
-    from .config import RunConfig, run_schema
+        return to_run_config
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-    cfg = OmegaConf.to_object(dict_config)
-    if not isinstance(cfg, RunConfig):  # composed without the schema (a saved or a user's own config)
-        algo_name = OmegaConf.select(dict_config, "algo.name", default="damac")
-        cfg = OmegaConf.to_object(OmegaConf.merge(run_schema(algo_name), dict_config))
-    return cfg.validate()
+
+def _to_run_config(dict_config):
+    from .config import to_run_config
+
+    return to_run_config(dict_config)
 
 
 def make_logger(cfg, run_dir: Path):
@@ -250,7 +252,7 @@ def resumed_config(resume: str, overrides=()):
             raise ValueError(f"config {key}={_lookup(after, key)!r} is not allowed on resume: the run has "
                              f"{_lookup(before, key)!r}")
     cfg.resume = str(resume)
-    return to_run_config(cfg)
+    return _to_run_config(cfg)
 
 
 #: what defines a run (its directory's name: env, algorithm, beta, seed) or the shapes its checkpoint holds:
@@ -264,11 +266,11 @@ def _fixed_on_resume(key: str) -> bool:
 
 
 def to_run_config_without_resume(dict_config):
-    """:func:`to_run_config` of a composed config whose ``resume`` is ``auto``."""
+    """:func:`~torchrl_damac.train.config.to_run_config` of a composed config whose ``resume`` is ``auto``."""
     from omegaconf import OmegaConf
 
     dict_config = OmegaConf.merge(dict_config, {"resume": None})
-    return to_run_config(dict_config)
+    return _to_run_config(dict_config)
 
 
 #: settings a run may change when it continues (``resume=auto`` compares everything else)
@@ -370,7 +372,7 @@ def _hydra_entry(dict_config) -> None:
         elif dict_config.get("resume"):
             cfg = resumed_config(dict_config.resume, hydra_cfg.overrides.task)
         else:
-            cfg = to_run_config(dict_config)
+            cfg = _to_run_config(dict_config)
         finished = finished_message(cfg)  # reads the checkpoint: a damaged or other run's one fails here
     except (ValueError, OmegaConfBaseException) as err:
         _remove_if_only_hydras(Path(hydra_cfg.runtime.output_dir), hydra_cfg.job.name)

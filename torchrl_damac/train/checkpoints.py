@@ -4,17 +4,20 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import torch
+__all__ = ["CHECKPOINT_KEYS", "FINISHED_MARKER", "buffer_state", "inspect_checkpoint", "read_checkpoint",
+           "restore_buffer", "write_checkpoint"]
 
-__all__ = ["CHECKPOINT_KEYS", "buffer_state", "inspect_checkpoint", "read_checkpoint", "restore_buffer",
-           "write_checkpoint"]
-
+#: written into a run directory when a run has trained all its episodes: ``{"episodes", "env_steps",
+#: "updates", "provenance"}``; with it, ``resume=auto`` skips the run even if its checkpoint.pt was not kept
+FINISHED_MARKER = "finished.json"
 #: what every checkpoint of the Trainer holds (``Trainer.save_checkpoint``)
 CHECKPOINT_KEYS = ("config", "counters", "loss", "optimisers", "env", "torch_rng")
 
 
 def write_checkpoint(state: dict, path: Path) -> Path:
     """``torch.save`` to ``path`` through a temporary file: a crash mid-write keeps the previous one."""
+    import torch
+
     tmp = path.with_suffix(".tmp")
     torch.save(state, tmp)
     os.replace(tmp, path)
@@ -29,6 +32,8 @@ def read_checkpoint(path, *, mmap: bool = False) -> dict:
     if not path.exists():
         raise FileNotFoundError(f"resume={str(path)!r}: no checkpoint there (expected a run directory "
                                 f"holding checkpoint.pt, or the file itself)")
+    import torch
+
     return torch.load(path, weights_only=False, mmap=mmap, map_location="cpu" if mmap else None)
 
 
@@ -41,6 +46,8 @@ def inspect_checkpoint(path, resume=None) -> dict:
     if path.stat().st_size == 0:
         raise ValueError(f"{where} is empty: {remedy}")
     try:
+        import torch
+
         state = torch.load(path, mmap=True, weights_only=False, map_location="cpu")
     except Exception as err:  # a damaged zip, a truncated pickle, another format: torch names it in many ways
         raise ValueError(f"{where} is damaged ({type(err).__name__}): {remedy}") from None

@@ -23,7 +23,7 @@ from ..algorithms import ALGORITHMS, AlgoConfig, DamacConfig, config_class
 from ..scenario import MAPS_DIR, SCENARIOS
 
 __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS",
-           "register_configs", "run_schema"]
+           "register_configs", "run_schema", "to_run_config"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
 #: train.figures: which figures a run writes at its end
@@ -242,3 +242,14 @@ def register_configs() -> None:
     for name, cls in ALGORITHMS.items():
         cs.store(group="algo", name=f"{name}_schema", node=cls.config_class)
     cs.store(group="logger", name="logger_schema", node=LoggerConfig)
+
+
+def to_run_config(dict_config):
+    """A composed Hydra/OmegaConf config -> :class:`RunConfig` (typed, then validated)."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.to_object(dict_config)
+    if not isinstance(cfg, RunConfig):  # composed without the schema (a saved or a user's own config)
+        algo_name = OmegaConf.select(dict_config, "algo.name", default="damac")
+        cfg = OmegaConf.to_object(OmegaConf.merge(run_schema(algo_name), dict_config))
+    return cfg.validate()

@@ -18,7 +18,7 @@ def redraw(run_dir) -> Path:
     (whatever ``train.figures`` the run had)."""
     from omegaconf import OmegaConf
 
-    from .app import to_run_config
+    from .config import to_run_config
     from .loop import Trainer
 
     run_dir = Path(run_dir)

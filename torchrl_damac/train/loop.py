@@ -473,7 +473,7 @@ class Trainer:
         """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or
         not), and where it was made (:func:`~torchrl_damac.train.provenance.provenance`: commit, machine,
         versions); each replica's first, the run directory's last, each written atomically."""
-        from .app import FINISHED_MARKER
+        from .checkpoints import FINISHED_MARKER
 
         from .provenance import provenance
 
