@@ -1,4 +1,7 @@
-"""Process-wide CPU settings that make training measurably faster here (see ``benchmarks/RESULTS.md``).
+"""Process-wide CPU settings that make training faster.
+
+``python -m benchmarks.update_throughput --runtime tuned default`` measures them against torch's
+defaults (benchmarks/RESULTS.md, section "DAMAC update throughput and its roofline").
 
 Both are off by default in torch and both change no result that matters:
 
@@ -7,8 +10,8 @@ Both are off by default in torch and both change no result that matters:
   changes nothing a loss can see.
 * **Keep freed memory.** torch's CPU allocator is plain ``malloc``. glibc serves blocks of a few MB
   (one activation ``[6, 128, 1024]`` is 3 MB) with ``mmap`` and hands them back to the kernel on
-  ``free``, so every such tensor of every update page-faults its memory in again: about 400k minor
-  page faults per 3 s of 6-agent updates at batch 1024, and 10-20% of the update time. Raising glibc's
+  ``free``, so every such tensor of every update page-faults its memory in again (the benchmark above
+  prints the page faults per second of both settings). Raising glibc's
   mmap and trim thresholds (``mallopt``) keeps freed blocks in the heap for reuse; the price is that
   the process keeps its peak heap instead of returning it to the OS.
 """

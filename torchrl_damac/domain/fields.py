@@ -474,7 +474,8 @@ class GridIndex(NamedTuple):
         """Free index ``[prod(*B, n)]`` of the cells holding points ``xy [*B, n, 2]`` (Algorithm 2, line 3).
 
         Truncation toward zero equals floor here, as negative values are clamped to 0 either way;
-        scalar clamps per coordinate are several times cheaper than one clamp with tensor bounds.
+        one scalar clamp per coordinate rather than one clamp with tensor bounds, which reads two more
+        broadcast operands per element.
         """
         col = xy[..., 0].sub(self.x0).div_(self.resolution).long().clamp_(0, self.nx - 1)
         row = xy[..., 1].sub(self.y0).div_(self.resolution).long().clamp_(0, self.ny - 1)

@@ -41,12 +41,14 @@ class NavigationEnv(EnvBase):
             code was built on; semi-implicit Euler) or ``"position_first"`` (mpe2).
         max_speed: optional speed cap (MPE ``max_speed``); ``None`` as in MPE's default entity.
         n_rays, sensor_range, sensor_resolution: wall-range sensors, see :class:`NavigationWorld`.
-        compile_step: wrap the raw physics step in ``torch.compile`` (several times faster; the first
-            step compiles for a few seconds). TorchRL's own ``compile=`` (whole ``step_and_maybe_reset``)
-            also works on top.
+        compile_step: wrap the raw physics step in ``torch.compile``, which fuses its elementwise ops
+            into a few kernels (``python -m benchmarks.env_throughput`` measures eager against
+            compiled; the first step compiles for a few seconds). TorchRL's own ``compile=`` (whole
+            ``step_and_maybe_reset``) also works on top.
         separate_spawns: redraw starts until no two agents overlap (default ``True``). With
-            ``False`` starts are independent uniform draws, as in MPE, and 15% of Bottleneck and 40% of
-            Crossing Corridor resets begin with two discs closer than ``2 r``: an unearned collision
+            ``False`` starts are independent uniform draws, as in MPE, and about 14% of Bottleneck and
+            40% of Crossing Corridor resets begin with two discs closer than ``2 r`` (a property of the
+            spawn areas; ``tests/envs/test_spawns.py`` checks both shares): an unearned collision
             penalty and a contact impulse at step one.
     """
 

@@ -2,9 +2,10 @@
 
 State is kept as separate x and y *planes*, each ``[n, *B]``: agents first, environments last
 (structure of arrays). Every pairwise term ``[n, n, *B]`` or ``[W, n, *B]`` then runs over one long
-contiguous innermost dimension, which is what makes the step fast on a CPU: compiled, the agent
-contact force over ``[n, n, B]`` ran about 4x faster than over ``[B, n, n]``, and the wall force over
-x/y planes about 4x faster than over ``[B, n, W, 2]`` (B=4096, n=6, one thread).
+contiguous innermost dimension, which is what makes the step fast on a CPU: the kernels vectorise
+along the thousands of environments, not along a handful of agents (``[B, n, n]``) or a trailing
+x/y pair (``[B, n, W, 2]``). ``python -m benchmarks.env_throughput`` measures the step
+(benchmarks/RESULTS.md, section "Environment throughput").
 No function loops over environments, agents or pairs. Constants and formulas are MPE's (``mpe2``
 1.1.1, ``_mpe_utils/core.py``):
 

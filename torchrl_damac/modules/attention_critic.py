@@ -67,7 +67,9 @@ def _standardise(h: torch.Tensor) -> torch.Tensor:
     ``(h - mean_b h) / sqrt(var_b h + 1e-5)`` per replica, agent and feature, over that replica's
     samples."""
     centred = h - h.mean(-1, keepdim=True)
-    var = centred.square().mean(-1, keepdim=True)  # two passes: 10x faster than torch.var's on CPU here
+    # two passes instead of torch.var: its CPU kernel is a one-pass Welford reduction, which vectorises
+    # worse than two plain means
+    var = centred.square().mean(-1, keepdim=True)
     return centred * torch.rsqrt(var + _BN_EPS)
 
 
@@ -84,9 +86,9 @@ class _BaddbmmKeepLayout(torch.autograd.Function):
     Autograd's ``bmm`` backward always writes ``grad_a = g @ b^T`` and ``grad_b = a^T @ g`` row by row.
     Where an operand is a transposed view (the layout change between the feature-major layers and the
     sample-major attention), its gradient then comes back as a transposed view, and every elementwise
-    op after it (``leaky_relu``'s backward, the head split's copy) runs 10-30x slower than on contiguous
-    memory. Here such a gradient is computed as the transposed product instead (``(b g^T)^T``), which
-    the GEMM writes in the operand's own layout at no extra cost."""
+    op after it (``leaky_relu``'s backward, the head split's copy) runs over strided memory, where
+    torch's CPU kernels do not vectorise. Here such a gradient is computed as the transposed product
+    instead (``(b g^T)^T``), which the GEMM writes in the operand's own layout at no extra cost."""
 
     @staticmethod
     def forward(ctx, bias, a, b):
@@ -138,9 +140,11 @@ def _shared_linear(layer: nn.Module, h: torch.Tensor, replicas: int, n_agents: i
 
 
 #: largest ``[R, n, n, heads, d, b]`` product (elements) the attention forms by broadcasting; beyond it,
-#: batched matrix products. MAAC's whole update on one CPU thread at b = 1024, 128 features, 4 heads
-#: (``python benchmarks/attention_paths.py``, benchmarks/RESULTS.md): broadcast 1.22x as fast with 3 agents
-#: (4.7 MB products), 0.92x with 4, 0.85x with 6, 0.55x with 8.
+#: batched matrix products. The broadcast products' memory grows as n^2 while a ``bmm``'s fixed cost per
+#: call does not, so the threshold sits where broadcasting stops paying off for MAAC's whole update at
+#: b = 1024, 128 features, 4 heads: 3 agents (4.7 MB float32 products). ``python -m
+#: benchmarks.ad_hoc.attention_paths`` measures both paths (benchmarks/RESULTS.md, section "MAAC against
+#: its reference").
 _BROADCAST_MAX_ELEMENTS = 3 * 3 * 128 * 1024
 
 
@@ -177,8 +181,8 @@ class _ContiguousGradient(torch.autograd.Function):
 
     The logits go out in the contract's sample-major layout ``[*B, n, heads, n]``, a permuted view of the
     attention's ``[R, i, j, heads, b]``; the regulariser's gradient comes back through that permutation
-    with the batch's stride 36, and the backward of the broadcast products on it no longer vectorises
-    (3-4 ms a product at 3 agents against 0.5 ms). One small copy here keeps them contiguous."""
+    with the batch's stride ``n * heads * n``, and the backward of the broadcast products on it no longer
+    vectorises. One small copy here keeps them contiguous."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:
@@ -191,7 +195,8 @@ class _ContiguousGradient(torch.autograd.Function):
 
 def _softmax_rows(x: torch.Tensor) -> torch.Tensor:
     """``torch.softmax(x, -1)`` for many short rows (``[R*b*heads, n, n]``), as elementwise ops: torch's CPU
-    softmax vectorises along the row, which for rows of a few agents costs 3x as much."""
+    softmax vectorises along the row, and a row of a few agents is too short to fill a vector; these
+    elementwise ops vectorise over the whole tensor."""
     e = (x - x.amax(-1, keepdim=True).detach()).exp()
     return e / e.sum(-1, keepdim=True)
 

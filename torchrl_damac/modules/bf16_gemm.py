@@ -5,7 +5,8 @@ multiplies bfloat16 operands, accumulates in float32 and rounds the result to bf
 two bfloat16 numbers is exact in float32 (8 + 8 significant bits fit in 24), so upcasting the
 operands, multiplying in float32 and rounding the result gives the same numbers up to the order of
 the float32 summation. Where the CPU lacks those instructions (AVX2 only), torch's bfloat16 GEMM takes
-a slow path: about 20x a float32 GEMM on the machine of ``benchmarks/RESULTS.md``.
+a slow generic path, many times a float32 GEMM's time (``python -m benchmarks.ad_hoc.bf16_gemm``
+measures both on the CPU at hand; benchmarks/RESULTS.md, section "bfloat16: its effect on learning").
 
 :func:`bf16_gemms` returns a context manager under which every GEMM on bfloat16 CPU tensors
 (``bmm``, ``baddbmm``, ``matmul``, ``mm``, ``addmm``, ``linear``, ``@``) is computed that way; every

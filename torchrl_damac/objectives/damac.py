@@ -44,7 +44,8 @@ def sample_categorical(probs: torch.Tensor) -> torch.Tensor:
     """One draw per row of ``Categorical(probs)`` by inverting the CDF: ``[*S, A] -> int64 [*S]``.
 
     ``P(k) = P(cdf[k-1] <= U < cdf[k]) = probs[k]`` for ``U ~ U[0, 1)``; a few elementwise ops instead
-    of ``torch.multinomial`` (which is several times slower at ``[1024, n, 5]``).
+    of ``torch.multinomial``, whose CPU kernel draws row by row, where these ops vectorise over all
+    ``[1024, n, 5]`` rows at once.
     """
     cdf = probs.cumsum(-1)  # [*S, A]
     uniform = torch.rand(probs.shape[:-1] + (1,), dtype=probs.dtype, device=probs.device)  # [*S, 1]
@@ -65,8 +66,9 @@ def _attention_logit_scale(critic: torch.nn.Module) -> float | None:
 def _log_probs(dist) -> tuple[torch.Tensor, torch.Tensor]:
     """``(log pi, pi)`` ``[*S, A]`` of a categorical distribution.
 
-    ``Categorical`` keeps normalised logits (``log pi``), so ``pi = exp(log pi)``: at ``A = 5`` this is
-    two orders of magnitude cheaper on CPU than the softmax behind ``dist.probs``.
+    ``Categorical`` keeps normalised logits (``log pi``), so ``pi = exp(log pi)``: one elementwise op,
+    where ``dist.probs`` runs a softmax along rows of ``A = 5``, too short for torch's CPU softmax to
+    vectorise.
     """
     if not isinstance(dist, torch.distributions.Categorical):
         raise TypeError(
@@ -140,7 +142,8 @@ class DAMACLoss(LossModule):
         lambda_in_actor: add ``beta * lambda_i`` to the advantage in the actor loss, as eq. 3 writes it
             (``True``, default). ``False`` keeps lambda in the critic target only: the expected policy
             gradient is the same (see above), without the variance. With lambda in [0.5, 1] and
-            advantages of order 0.01 (measured on Bottleneck) the eq. 3 weight is ~99% lambda.
+            advantages of order 0.01 (measured on Bottleneck by ``benchmarks/ad_hoc/policy_diagnosis.py``)
+            the eq. 3 weight is ~99% lambda.
         entropy_coeff: entropy bonus ``c_H >= 0`` (0 for DAMAC). A schedulable buffer.
         entropy_in_target: add ``c_H * H(pi_target(o'_i))`` to the bootstrapped value (soft target).
         logits_reg_coeff: MAAC's policy regulariser: ``+ logits_reg_coeff * mean(logits^2)`` (the
