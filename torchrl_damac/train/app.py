@@ -483,12 +483,15 @@ def method_algorithm(method: str):
     """The algorithm a ``conf/method/<method>.yaml`` selects (``None`` if there is no such method)."""
     from importlib import resources
 
+    from omegaconf import OmegaConf
+
     path = resources.files("torchrl_damac.conf").joinpath("method", f"{method}.yaml")
     if not path.is_file():
         return None
-    for line in path.read_text().splitlines():
-        if line.strip().startswith("- override /algo:"):
-            return line.split(":", 1)[1].split("#")[0].strip()
+    defaults = OmegaConf.to_container(OmegaConf.create(path.read_text())).get("defaults", [])
+    for entry in defaults:  # the Defaults List: "- override /algo: <name>"
+        if isinstance(entry, dict) and "override /algo" in entry:
+            return entry["override /algo"]
     return None
 
 
