@@ -243,8 +243,8 @@ class Trainer:
         if self._reward_stats is None:
             storage = self.buffer.storage
             # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
-            # slots are exactly what it holds; _storage is the preallocated TensorDict behind it
-            rewards = storage._storage.get(self._reward_key())[: len(storage)]  # [N, n, 1] or [N, R, n, 1]
+            # slots are exactly what it holds; indexing the storage gives them as views (no copy)
+            rewards = storage[: len(storage)].get(self._reward_key())  # [N, n, 1] or [N, R, n, 1]
             self._reward_stats = (rewards.mean(0), rewards.std(0, correction=0).clamp_min(1e-8))
         return self._reward_stats
 
