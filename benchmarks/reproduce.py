@@ -413,6 +413,16 @@ def main(argv=None) -> None:
           + f" and reproduction.md into {out}")
 
 
+def _jsonable(value):
+    """``value`` with tuple keys joined by "/" and tuples as lists, for ``json.dumps`` (``seeds_by_method``
+    is keyed by ``(scenario, method)``)."""
+    if isinstance(value, dict):
+        return {"/".join(map(str, k)) if isinstance(k, tuple) else k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (tuple, list)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
 def _write_record(out: Path, argv, scale: Scale, args, run_seconds: float, commands) -> None:
     """``reproduction.md``: the command, the scale, this sitting's wall time, the commit; appended per
     sitting."""
@@ -424,7 +434,7 @@ def _write_record(out: Path, argv, scale: Scale, args, run_seconds: float, comma
     record = out / "reproduction.md"
     if not record.exists():
         record.write_text(f"# Reproduction at scale {args.scale}\n\n"
-                          f"Scale: `{json.dumps(scale.__dict__, default=list)}`\n\n"
+                          f"Scale: `{json.dumps(_jsonable(scale.__dict__))}`\n\n"
                           "Multirun commands:\n\n"
                           + "".join(f"    damac-train -m {shlex.join(c)}\n" for c in commands)
                           + "\nSittings (each one a run of the command below; finished runs are "

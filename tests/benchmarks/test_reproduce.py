@@ -209,3 +209,13 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
     assert row in preset and row in tuned  # the preset's COMA runs stand in the tuned comparison
     assert preset.split(row)[1].splitlines()[0].endswith("| does not hold |")
     assert tuned.split(row)[1].splitlines()[0].endswith("| holds |")
+
+
+@pytest.mark.parametrize("scale", sorted(reproduce.SCALES))
+def test_every_scale_is_written_into_reproduction_md(scale):
+    """reproduction.md records the scale as JSON: every scale must serialise (verdict's seeds_by_method is
+    keyed by (scenario, method) tuples, which json.dumps refuses)."""
+    record = json.loads(json.dumps(reproduce._jsonable(reproduce.SCALES[scale].__dict__)))
+    assert record["seeds"] == list(reproduce.SCALES[scale].seeds)
+    if reproduce.SCALES[scale].seeds_by_method:
+        assert all("/" in key for key in record["seeds_by_method"])
