@@ -64,3 +64,22 @@ def test_a_goal_stays_visible_while_an_agent_sits_on_it():
     assert tuple(ring) not in {tuple(AGENT_COLOURS[2]), tuple(frame[pixel(scenario, 1.0, 1.0, ppu)])}
     assert tuple(frame[pixel(scenario, 1.0, -1.0, ppu)]) == tuple(AGENT_COLOURS[2])
     assert tuple(frame[pixel(scenario, -1.2, 1.0, ppu)]) == tuple(AGENT_COLOURS[0])  # agents keep colour
+
+
+def test_frames_paint_walls_and_floor_in_the_figures_colours():
+    """The GIF frames (numpy) and the matplotlib figures (torchrl_damac.drawing) show one wall colour and
+    one floor colour."""
+    from matplotlib.colors import to_rgb
+
+    from torchrl_damac.drawing import FLOOR_COLOUR, WALL_COLOUR
+    from torchrl_damac.envs.render import render_frames
+
+    scenario, ppu = get_scenario("bottleneck"), 40
+    gx0, gy0, gx1, gy1 = scenario.routes[0].goal[0]
+    sx0, sy0, sx1, sy1 = scenario.routes[0].spawn[0]
+    at_goal = np.full((1, scenario.n_agents, 2), ((gx0 + gx1) / 2, (gy0 + gy1) / 2))  # agents and goals there
+    frame = render_frames(scenario, at_goal, at_goal, ppu)[0]
+    wx0, wy0, wx1, wy1 = scenario.wall_boxes[0]
+    rgb = lambda colour: tuple(round(255 * c) for c in to_rgb(colour))  # noqa: E731
+    assert tuple(frame[pixel(scenario, (wx0 + wx1) / 2, (wy0 + wy1) / 2, ppu)]) == rgb(WALL_COLOUR)
+    assert tuple(frame[pixel(scenario, (sx0 + sx1) / 2, (sy0 + sy1) / 2, ppu)]) == rgb(FLOOR_COLOUR)

@@ -57,7 +57,8 @@ def test_damac_figures_exits_0_when_it_succeeds(tmp_path):
     script = Path(sys.executable).with_name("damac-figures")  # the console script: sys.exit(main())
     command = ([str(script)] if script.exists() else
                [sys.executable, "-c",
-                "import sys; from torchrl_damac.envs.figures import main; sys.exit(main())"])
-    out = subprocess.run([*command, "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+                "import sys; from torchrl_damac.figures import main; sys.exit(main())"])
+    out = subprocess.run([*command, "layout", "--out", str(tmp_path)], capture_output=True, text=True,
+                         timeout=300)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "scenarios.png").stat().st_size > 0

@@ -9,10 +9,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
 
 from .metrics import effective_window, moving_average  # noqa: E402  (re-exported: moving_average)
 
+from ..drawing import FLOOR_COLOUR, draw_scenario, legend_handles  # noqa: E402
 from ..envs.scenario import Scenario  # noqa: E402
 
 __all__ = ["moving_average", "heatmap_stages", "plot_reward_curve", "plot_heatmaps", "plot_curves_over_seeds",
@@ -56,21 +56,6 @@ def _finish_curve(fig, ax, path: Path, ylabel: str, title: str) -> Path:
     return path
 
 
-def _draw_walls(ax, scenario: Scenario) -> None:
-    for x0, y0, x1, y1 in scenario.wall_boxes:
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#3c3c46", edgecolor="none", zorder=3))
-
-
-def _draw_areas(ax, scenario: Scenario) -> None:
-    """Outline every route's spawn area (dashed) and goal area (solid), on top of the counts."""
-    style = dict(facecolor="none", lw=1.0, zorder=4)
-    for route in scenario.routes:
-        for x0, y0, x1, y1 in route.spawn:
-            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, edgecolor="#2b7bba", ls="--", **style))
-        for x0, y0, x1, y1 in route.goal:
-            ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, edgecolor="#2e9e44", ls="-", **style))
-
-
 def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: Sequence[str], path: Path,
                   bins_per_unit: int = 24, note: str = "") -> Path:
     """One panel per stage: a 2D histogram of agent positions ``[..., 2]`` over the map (paper Figs. 3-4).
@@ -80,7 +65,6 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
     (e.g. that a short run had fewer than three distinct evaluations).
     """
     from matplotlib.colors import LogNorm
-    from matplotlib.lines import Line2D
 
     x0, y0, x1, y1 = scenario.bounds
     bins = (max(1, int((x1 - x0) * bins_per_unit)), max(1, int((y1 - y0) * bins_per_unit)))
@@ -88,7 +72,7 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
                             range=[[x0, x1], [y0, y1]])[0].T for p in positions]
     vmax = max(1.0, max(float(h.max()) for h in hists))
     norm = LogNorm(vmin=1.0, vmax=max(vmax, 1.0 + 1e-9))
-    cmap = plt.get_cmap("viridis").with_extremes(bad="#f5f5f0")  # never visited: the floor colour
+    cmap = plt.get_cmap("viridis").with_extremes(bad=FLOOR_COLOUR)  # never visited: the floor colour
     width = (x1 - x0) / (y1 - y0)
     fig, axes = plt.subplots(1, len(positions), figsize=(2.6 * width * len(positions) + 1.3, 3.3),
                              squeeze=False)
@@ -96,19 +80,12 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
     for ax, hist, label in zip(axes[0], hists, labels):
         image = ax.imshow(np.ma.masked_less(hist, 1.0), origin="lower", extent=(x0, x1, y0, y1), cmap=cmap,
                           norm=norm, zorder=1, interpolation="nearest")
-        _draw_walls(ax, scenario)
-        _draw_areas(ax, scenario)
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
+        draw_scenario(ax, scenario, areas="outline", floor=False)  # the counts' masked cells are the floor
         ax.set_title(label, fontsize=8)
     fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, pad=0.02).set_label(
         "visits per cell (log scale)", fontsize=7)
-    handles = [Line2D([], [], color="#2b7bba", ls="--", label="spawn area"),
-               Line2D([], [], color="#2e9e44", label="goal area")]
-    axes[0][0].legend(handles=handles, loc="lower left", fontsize=6, framealpha=0.8)
+    axes[0][0].legend(handles=legend_handles("outline", wall=False), loc="lower left", fontsize=6,
+                      framealpha=0.8)
     title = f"{scenario.name}: agent positions in greedy evaluation episodes"
     fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=9)
     fig.savefig(path, dpi=120, bbox_inches="tight")

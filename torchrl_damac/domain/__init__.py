@@ -6,8 +6,7 @@ transforms.
   normalisation ``lambda = 1 - c / (2 C_max)``.
 * :mod:`.transforms`: :class:`AStarLambda` (writes ``("agents", "lambda")``) and
   :class:`LambdaRewardShaping` (``reward += beta * lambda``).
-* :mod:`.figures`: pictures of the lambda field and a suggested path
-  (``python -m torchrl_damac.domain.figures``).
+* :mod:`.figures`: pictures of the lambda field and a suggested path (``damac-figures lambda``).
 """
 from .fields import (
     GridIndex, LambdaField, SolverFn, grid_graph, lambda_of_cost, lookup_lambda, normalise_costs,

@@ -1,26 +1,23 @@
 """Pictures of the domain knowledge: the lambda field of one goal over the map, with walls, and one
 agent's suggested shortest path ("the path returned by A*") from a start to that goal.
 
-Usage::
-
-    python -m torchrl_damac.domain.figures --out docs/img            # lambda_<scenario>.png per scenario
-    python -m torchrl_damac.domain.figures --out /tmp --resolution 0.125 --scenarios bottleneck
+``damac-figures lambda --out docs/img`` (:mod:`torchrl_damac.figures`) writes ``lambda_<scenario>.png``
+per scenario through :func:`write_lambda_figures`.
 
 The start is the spawn area's top-left corner and the goal the goal area's bottom-right corner (of
-route 0), so the path shows the detour that the walls impose. Each path is also printed as cell
-centres in world coordinates.
+route 0), so the path shows the detour that the walls impose.
 """
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from ..scenario import SCENARIOS, Scenario, get_scenario
 from .fields import LambdaField
 
-__all__ = ["corner_start_goal", "plot_lambda_field", "main"]
+__all__ = ["corner_start_goal", "plot_lambda_field", "write_lambda_figures"]
 
 
 def corner_start_goal(scenario: Scenario, route: int = 0) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -37,7 +34,8 @@ def plot_lambda_field(field: LambdaField, start, goal, ax=None):
     Returns ``(axes, path)`` with ``path`` the cell centres ``[L, 2]``.
     """
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
+
+    from ..drawing import ABOVE_MAP, draw_scenario
 
     scenario, grid = field.scenario, field.grid
     if ax is None:
@@ -48,21 +46,15 @@ def plot_lambda_field(field: LambdaField, start, goal, ax=None):
     (ox, oy), h = grid.origin, grid.resolution
     extent = (ox, ox + nx * h, oy, oy + ny * h)
     lam = np.ma.masked_invalid(field.lambda_grid(goal))
-    cmap = plt.get_cmap("viridis").copy()
-    cmap.set_bad("#d9d9d9")  # blocked cells
+    cmap = plt.get_cmap("viridis").with_extremes(bad="#d9d9d9")  # blocked cells
     image = ax.imshow(lam, origin="lower", extent=extent, cmap=cmap, vmin=0.5, vmax=1.0,
-                      interpolation="nearest")
-    for x0, y0, x1, y1 in scenario.wall_boxes:
-        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, facecolor="#3c3c46", edgecolor="none"))
+                      interpolation="nearest", zorder=0)
+    draw_scenario(ax, scenario, areas=None, floor=False, ticks=True)
     path = field.path(start, goal)
-    ax.plot(path[:, 0], path[:, 1], "-", color="white", lw=3.0, solid_capstyle="round")
-    ax.plot(path[:, 0], path[:, 1], "-o", color="#d62728", lw=1.6, ms=3.5)
-    ax.plot(*start, "o", color="white", ms=11, mec="black", label="start")
-    ax.plot(*goal, "*", color="gold", ms=18, mec="black", label="goal")
-    x0, y0, x1, y1 = scenario.bounds
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
+    ax.plot(path[:, 0], path[:, 1], "-", color="white", lw=3.0, solid_capstyle="round", zorder=ABOVE_MAP)
+    ax.plot(path[:, 0], path[:, 1], "-o", color="#d62728", lw=1.6, ms=3.5, zorder=ABOVE_MAP)
+    ax.plot(*start, "o", color="white", ms=11, mec="black", label="start", zorder=ABOVE_MAP)
+    ax.plot(*goal, "*", color="gold", ms=18, mec="black", label="goal", zorder=ABOVE_MAP)
     ax.set_xlabel("x")
     ax.set_ylabel("y")
     cost = field.cost[int(field.free_index_of(goal)), int(field.free_index_of(start))]
@@ -74,33 +66,32 @@ def plot_lambda_field(field: LambdaField, start, goal, ax=None):
     return ax, path
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("docs/img"), help="output folder")
-    parser.add_argument("--scenarios", nargs="+", default=sorted(SCENARIOS), help="scenario names")
-    parser.add_argument("--resolution", type=float, default=None,
-                        help="grid cell side (default: the map's cell)")
-    parser.add_argument("--connectivity", type=int, default=8, choices=(4, 8))
-    args = parser.parse_args(argv)
-
+def write_lambda_figures(out, scenarios: Sequence[str | Scenario] | None = None,
+                         resolution: float | None = None, connectivity: int = 8) -> list[tuple[Path, str]]:
+    """Write ``out/lambda_<name>.png`` per scenario (default: every named map) on a grid of cell side
+    ``resolution`` (default: the map's cell); returns ``[(path, description)]``, the description naming the
+    start, the goal and the path's cell centres in world coordinates."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name in args.scenarios:
-        scenario = get_scenario(name)
-        field = LambdaField(scenario, resolution=args.resolution, connectivity=args.connectivity)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for scenario in (sorted(SCENARIOS) if scenarios is None else scenarios):
+        scenario = get_scenario(scenario)
+        field = LambdaField(scenario, resolution=resolution, connectivity=connectivity)
         start, goal = corner_start_goal(scenario)
         ax, path = plot_lambda_field(field, start, goal)
-        target = args.out / f"lambda_{name}.png"
+        target = out / f"lambda_{scenario.name}.png"
         ax.figure.savefig(target, dpi=110, bbox_inches="tight")
         plt.close(ax.figure)
         cells = " -> ".join(f"({x:.3f}, {y:.3f})" for x, y in path)
-        print(f"{name}: start {start}, goal {goal}, {len(path) - 1} moves: {cells}")
-        print(f"wrote {target}")
+        moves = f"{len(path) - 1} moves: {cells}"
+        written.append((target, f"{scenario.name}: start {start}, goal {goal}, {moves}"))
+    return written
 
 
-if __name__ == "__main__":
-    main()
+if __name__ == "__main__":  # the old entry point: say where it went rather than do nothing
+    raise SystemExit(f"python -m {__spec__.name} is now damac-figures lambda --out DIR")

@@ -1,4 +1,5 @@
-"""Redraw a run's figures from its files: ``python -m torchrl_damac.train.figures RUN_DIR [RUN_DIR ...]``.
+"""Redraw a run's figures from its files: ``damac-figures run RUN_DIR [RUN_DIR ...]``
+(:mod:`torchrl_damac.figures`).
 
 Writes ``reward_curve.png``, ``heatmaps.png`` and ``rollout.gif`` (a greedy episode of the policy in
 ``checkpoint.pt``) into each run directory, e.g. after a plotting change or for runs made by an
@@ -6,11 +7,26 @@ older version. Training state is only read, never written.
 """
 from __future__ import annotations
 
-import argparse
 import dataclasses
 from pathlib import Path
 
-__all__ = ["redraw", "main"]
+__all__ = ["RUN_FILES", "check_run_dir", "redraw"]
+
+#: what :func:`redraw` reads from a run directory
+RUN_FILES = ("config.yaml", "checkpoint.pt")
+
+
+def check_run_dir(run_dir) -> Path:
+    """``run_dir`` as a path, or ``FileNotFoundError`` (one line) if it is no directory or lacks a file of
+    :data:`RUN_FILES`."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"no run directory {str(run_dir)!r} (from {Path.cwd()})")
+    for name in RUN_FILES:
+        if not (run_dir / name).exists():
+            raise FileNotFoundError(f"{str(run_dir)!r} holds no {name}: "
+                                    "not a finished or checkpointed run of damac-train")
+    return run_dir
 
 
 def redraw(run_dir) -> Path:
@@ -21,11 +37,7 @@ def redraw(run_dir) -> Path:
     from .config import to_run_config
     from .loop import Trainer
 
-    run_dir = Path(run_dir)
-    for name in ("config.yaml", "checkpoint.pt"):
-        if not (run_dir / name).exists():
-            raise FileNotFoundError(f"{run_dir} holds no {name}: "
-                                    "not a finished or checkpointed run of damac-train")
+    run_dir = check_run_dir(run_dir)
     cfg = to_run_config(OmegaConf.load(run_dir / "config.yaml"))
     cfg = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, progress=False, figures="all"))
     trainer = Trainer(cfg, run_dir)
@@ -34,12 +46,5 @@ def redraw(run_dir) -> Path:
     return run_dir
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("run_dirs", nargs="+", help="run directories of damac-train")
-    for run_dir in parser.parse_args(argv).run_dirs:
-        print(f"figures written to {redraw(run_dir).resolve()}")
-
-
-if __name__ == "__main__":
-    main()
+if __name__ == "__main__":  # the old entry point: say where it went rather than do nothing
+    raise SystemExit(f"python -m {__spec__.name} is now damac-figures run RUN_DIR")
