@@ -217,7 +217,8 @@ def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
     trainer = Trainer(_cfg("algo=maac", "train.num_seeds=2", "train.episodes=6", "train.eval_every=0",
                            "train.checkpoint_every=0"), tmp_path)
     trainer.train()
-    stored = trainer.buffer[:]  # [N, R]
+    # what the storage holds: the raw rewards (reading through the buffer applies its transforms), [N, R]
+    stored = trainer.buffer.storage[: len(trainer.buffer)].clone()
     raw = stored.get(("next", "agents", "reward")).numpy()  # [N, R, n, 1]
     mean, std = trainer.reward_statistics()
     assert mean.shape == (2, raw.shape[2], 1)
@@ -226,8 +227,9 @@ def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
         np.testing.assert_allclose(std[r].numpy(), raw[:, r].std(0), rtol=1e-5)
     assert not np.allclose(raw[:, 0].mean(0), raw[:, 1].mean(0))  # the replicas' statistics differ
     B = 5
-    sample = torch.cat([stored[:B, 0], stored[B:2 * B, 1]])  # a replica-major sample of known transitions
-    trainer.buffer.sample = lambda: sample.clone()
+    # a replica-major sample of known transitions, through the buffer (and so its transforms): replica 0's
+    # slots 0..B-1, replica 1's slots B..2B-1
+    trainer.buffer.set_sampler(_FixedSampler((torch.arange(2 * B), torch.arange(2).repeat_interleave(B))))
     seen = []
     original = trainer.loss.qvalue_loss
     trainer.loss.qvalue_loss = lambda td: (seen.append(td.get(("next", "agents", "reward")).clone())
@@ -236,6 +238,20 @@ def test_maac_normalises_each_replicas_rewards_by_its_own_column(tmp_path):
     expected = np.concatenate([(raw[:B, 0] - raw[:, 0].mean(0)) / raw[:, 0].std(0),
                                (raw[B:2 * B, 1] - raw[:, 1].mean(0)) / raw[:, 1].std(0)])
     np.testing.assert_allclose(seen[0].numpy(), expected, rtol=1e-4, atol=1e-5)
+    # the buffer keeps the raw rewards
+    kept = trainer.buffer.storage[: len(trainer.buffer)].get(("next", "agents", "reward"))
+    assert np.array_equal(kept.numpy(), raw)
+
+
+class _FixedSampler(ReplicaSampler):
+    """Samples the given ``(slot, replica)`` index pair every time."""
+
+    def __init__(self, index):
+        super().__init__(replicas=2)
+        self.index = index
+
+    def sample(self, storage, batch_size):
+        return self.index, {}
 
 
 @pytest.mark.slow  # trains through the app
@@ -339,16 +355,17 @@ def test_bad_num_seeds_is_refused_by_name(overrides, message):
 
 
 def test_plain_python_construction_refuses_replicas_by_the_same_rule():
-    with pytest.raises(ValueError, match=re.escape("config train.num_seeds=2 is not allowed: seeds side by "
-                                                   "side are supported for algo.name in "
-                                                   "['damac', 'maac', 'coma', 'maddpg'], "
-                                                   "not 'mappo' (TorchRL's MAPPOLoss")):
+    """The same rule and reason as the config check, in the Python arguments' names."""
+    with pytest.raises(ValueError, match=re.escape("replicas=2 is not allowed for Mappo (TorchRL's MAPPOLoss "
+                                                   "normalises the advantage")) as err:
         build_algorithm(MappoConfig(), N, OBS, A, replicas=2)
+    assert "replicas are supported by ['Damac', 'Maac', 'Coma', 'Maddpg']" in str(err.value)
+    assert "train.num_seeds" not in str(err.value) and "algo." not in str(err.value)
 
 
 def test_replicated_networks_refuse_what_would_couple_replicas():
     for config in (DamacConfig, MaddpgConfig, ComaConfig):
-        with pytest.raises(ValueError, match="algo.share_params=true is not allowed with train.num_seeds=2"):
+        with pytest.raises(ValueError, match="share_params=True is not allowed with replicas=2"):
             build_algorithm(config(share_params=True), N, OBS, A, replicas=2)
     algorithm = build_algorithm(DamacConfig(), N, OBS, A, replicas=2)
     with pytest.raises(ValueError, match="does not split into 2 replicas"):

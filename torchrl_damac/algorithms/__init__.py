@@ -35,10 +35,9 @@ def build_algorithm(cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int
     """The :class:`Algorithm` for ``cfg`` (its ``name`` picks the class); ``replicas`` copies side by side."""
     cls = ALGORITHMS.get(cfg.name)
     if cls is None:
-        raise ValueError(f"config algo.name={cfg.name!r} is not allowed: "
-                         f"known algorithms are {list(ALGORITHMS)}")
+        raise ValueError(f"cfg.name={cfg.name!r} is not allowed: known algorithms are {list(ALGORITHMS)}")
     if not isinstance(cfg, cls.config_class):
-        raise TypeError(f"algo.name={cfg.name!r} needs a {cls.config_class.__name__}, "
+        raise TypeError(f"cfg.name={cfg.name!r} needs a {cls.config_class.__name__}, "
                         f"got {type(cfg).__name__}")
     return cls(cfg, n_agents, obs_dim, n_actions, device, replicas=replicas)
 

@@ -21,9 +21,14 @@ from typing import ClassVar, Optional
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.utils import unravel_key
+from torchrl.envs import Transform
 from torchrl.objectives import LossModule
 
 from ..domain import LambdaRewardShaping
+from ..modules import NetworkSpec
+from ..replica_layout import ReplicaLayout, clip_grad_norm_per_replica_
+from .reward_normalisation import ReplayRewardNormalisation
 
 __all__ = ["AlgoConfig", "Algorithm", "OffPolicyActorCritic", "clip_grad_norm_per_replica_",
            "update_diagnostics"]
@@ -75,34 +80,6 @@ class AlgoConfig:
                              "shared networks have no per-agent parameters to clip alone")
 
 
-def clip_grad_norm_per_replica_(params, max_norm: float, replicas: int) -> torch.Tensor:
-    """``torch.nn.utils.clip_grad_norm_`` done separately for each of ``replicas`` independent copies.
-
-    Every parameter of a replicated network holds the replicas replica-major along its first dimension
-    (``[R*n, ...]``: replica r's rows ``[r*n, (r+1)*n)``), so ``grad.reshape(R, -1)`` row r is replica r's
-    share. Replica r's gradient is scaled by ``min(1, max_norm / (||g_r|| + 1e-6))`` with ``||g_r||`` the
-    2-norm over all of *its* parameters' gradients, the clipping a single run of replica r does; one
-    norm over all replicas would couple them.
-
-    Returns:
-        ``[R]``: each replica's gradient norm before clipping.
-    """
-    grads = [p.grad for p in params if p.grad is not None]
-    if not grads:
-        return torch.zeros(replicas)
-    for g in grads:
-        if g.shape[0] % replicas:
-            raise ValueError(f"a gradient of shape {list(g.shape)} has no replica-major first dimension for "
-                             f"{replicas} replicas")
-    squares = torch.stack([g.reshape(replicas, -1).pow(2).sum(1) for g in grads]).sum(0)  # [R]
-    norms = squares.sqrt()
-    scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
-    for g in grads:
-        # row -> its replica's
-        g.mul_(scale.repeat_interleave(g.shape[0] // replicas).view(-1, *([1] * (g.ndim - 1))))
-    return norms
-
-
 class Algorithm:
     """A method behind the training loops.
 
@@ -115,10 +92,13 @@ class Algorithm:
         cfg: the algorithm's config (a subclass of :class:`AlgoConfig`).
         n_agents, obs_dim, n_actions: the environment's sizes.
         device: where the networks live.
-        replicas: independent copies of the method trained side by side (``train.num_seeds``; only
-            where ``supports_replicas``). Each batch is then replica-major: of its ``M`` rows, rows
+        replicas: independent copies of the method trained side by side (only where
+            ``supports_replicas``). Each batch is then replica-major: of its ``M`` rows, rows
             ``[r*M/R, (r+1)*M/R)`` are replica r's; losses are reduced per replica and summed, so replica
-            r's gradient is that of its own mean loss, and the diagnostics are ``[R]`` tensors.
+            r's gradient is that of its own mean loss, and the diagnostics are ``[R]`` tensors. Every
+            replica-aware step goes through ``self.layout``, a
+            :class:`~torchrl_damac.replica_layout.ReplicaLayout`; the networks get the count in
+            ``self.networks``, the :class:`~torchrl_damac.modules.NetworkSpec` they are built from.
     """
 
     config_class: ClassVar[type] = AlgoConfig
@@ -128,7 +108,7 @@ class Algorithm:
     lambda_through_loss: ClassVar[bool] = False
     #: one line for logs and plots
     title: ClassVar[str] = ""
-    #: True: ``replicas > 1`` trains that many independent copies side by side (``train.num_seeds``)
+    #: True: ``replicas > 1`` trains that many independent copies side by side
     supports_replicas: ClassVar[bool] = False
     #: where ``supports_replicas`` is False: why, for the refusal's message
     no_replicas_reason: ClassVar[str] = "it has no replicated networks"
@@ -139,31 +119,34 @@ class Algorithm:
 
     @classmethod
     def replicas_refusal(cls, replicas: int) -> str | None:
-        """``None`` where ``replicas`` copies side by side are allowed, else why not and what to do instead:
-        the one rule behind ``train.num_seeds``, for the config check and for plain-Python construction."""
+        """``None`` where ``replicas`` copies side by side are allowed, else why not: the one rule behind
+        ``replicas``, for plain-Python construction and for the app's config check. The reason names no
+        argument: each caller says what it refused (the constructor ``replicas=R``, the app its config
+        key)."""
         if replicas == 1 or cls.supports_replicas:
             return None
-        from torchrl_damac.algorithms import ALGORITHMS  # the registry imports this module
-
-        supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
-        return (f"seeds side by side are supported for algo.name in {supported}, "
-                f"not {cls.config_class.name!r} "
-                f"({cls.no_replicas_reason}): run one process per seed (train.num_seeds=1)")
+        return cls.no_replicas_reason
 
     def __init__(self, cfg: AlgoConfig, n_agents: int, obs_dim: int, n_actions: int, device="cpu",
                  replicas: int = 1):
         cfg.validate()
+        self.layout = ReplicaLayout(replicas)
         refusal = self.replicas_refusal(replicas)
         if refusal:
-            raise ValueError(f"config train.num_seeds={replicas} is not allowed: {refusal}")
+            from torchrl_damac.algorithms import ALGORITHMS  # the registry imports this module
+
+            supported = [c.__name__ for c in ALGORITHMS.values() if c.supports_replicas]
+            raise ValueError(f"replicas={replicas} is not allowed for {type(self).__name__} ({refusal}): "
+                             f"replicas are supported by {supported}; build one {type(self).__name__} per "
+                             "seed (replicas=1)")
         if replicas != 1 and cfg.share_params:
-            raise ValueError(f"config algo.share_params=true is not allowed with train.num_seeds={replicas}: "
-                             "replicas need per-agent networks (one network for all agents has no replica "
-                             "rows); use train.num_seeds=1")
-        self.replicas = int(replicas)
+            raise ValueError(f"share_params=True is not allowed with replicas={replicas}: replicas need "
+                             "per-agent networks (one network for all agents has no replica rows); use "
+                             "share_params=False or replicas=1")
         self.cfg = cfg
         self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions
         self.device = torch.device(device)
+        self.networks = self._network_spec()
         self.reward_shaping = (LambdaRewardShaping(beta=float(cfg.beta))
                                if cfg.beta > 0 and not self.lambda_through_loss else None)
         self.env_steps = 0  # what the loops have collected so far (schedules read it)
@@ -177,6 +160,12 @@ class Algorithm:
         episodes ``[num_envs, T]``.
         """
         raise NotImplementedError
+
+    def replay_transform(self, storage) -> Optional[Transform]:
+        """A TorchRL replay-buffer transform the off-policy loop appends to its buffer (whose storage is
+        ``storage``), run on every sample before :meth:`shape_rewards` and :meth:`update`; ``None``: the
+        samples as stored."""
+        return None
 
     def shape_rewards(self, data: TensorDictBase) -> TensorDictBase:
         """``data`` with ``r_i + beta * lambda_i`` when lambda reaches this method through its reward
@@ -227,6 +216,12 @@ class Algorithm:
                 if not self.on_policy else "each batch of env.num_envs whole episodes, once")
 
     # --------------------------------------------------------------- helpers
+    def _network_spec(self) -> NetworkSpec:
+        """The settings every network of the algorithm is built with (``self.networks``)."""
+        c = self.cfg
+        return NetworkSpec(num_cells=c.hidden, depth=c.depth, share_params=c.share_params, device=self.device,
+                           replicas=self.layout.count)
+
     def _adam(self, params, lr: float, weight_decay: float = 0.0) -> torch.optim.Adam:
         return torch.optim.Adam(list(params), lr=lr, weight_decay=weight_decay,
                                 fused=self.device.type in ("cpu", "cuda"))
@@ -234,20 +229,16 @@ class Algorithm:
     def _step(self, optimiser: str, loss: torch.Tensor, params, max_norm: Optional[float],
               per_agent: bool = False) -> Optional[torch.Tensor]:
         """Backpropagate ``loss``, clip the gradient of ``params`` to ``max_norm`` if set (each replica's on
-        its own, :func:`clip_grad_norm_per_replica_`; with ``per_agent`` each agent's network of each replica
-        on its own, their parameters being ``[R*n, ...]`` replica- then agent-major), step; returns the
+        its own; with ``per_agent`` each agent's network of each replica on its own, their parameters being
+        ``[R*n, ...]`` replica- then agent-major: :meth:`ReplicaLayout.clip_grad_norm_`), step; returns the
         gradient norm before clipping as a tensor on the device (0-d, ``[R]`` or ``[R*n]``; ``None`` when not
         clipped)."""
         opt = self.optimisers[optimiser]
         opt.zero_grad(set_to_none=True)
         loss.backward()
         norm = None
-        if max_norm is not None and per_agent:
-            norm = clip_grad_norm_per_replica_(list(params), max_norm, self.replicas * self.n_agents)
-        elif max_norm is not None and self.replicas > 1:
-            norm = clip_grad_norm_per_replica_(list(params), max_norm, self.replicas)
-        elif max_norm is not None:
-            norm = torch.nn.utils.clip_grad_norm_(list(params), max_norm)
+        if max_norm is not None:
+            norm = self.layout.clip_grad_norm_(params, max_norm, agents=self.n_agents if per_agent else None)
         opt.step()
         return norm
 
@@ -263,7 +254,7 @@ class OffPolicyActorCritic(Algorithm):
     critic on the same sample, then ``SoftUpdate`` moves both targets."""
 
     on_policy = False
-    #: MAAC's reward normalisation of every replay sample (read by the off-policy loop)
+    #: MAAC's reward normalisation of every replay sample (:meth:`replay_transform`)
     normalise_rewards: bool = False
     #: whether the critic has one network per agent, so that ``clip_per_agent`` clips it agent by agent too
     per_agent_critic: bool = False
@@ -295,39 +286,36 @@ class OffPolicyActorCritic(Algorithm):
     def _critic_weight_decay(self) -> float:
         return 0.0
 
-    def update(self, sample: TensorDictBase) -> dict:
-        if self.replicas > 1:
-            return self._update_replicas(sample)
-        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
-        self._step("critic", loss_qvalue, self.loss.qvalue_network_params.values(True, True),
-                   self.critic_max_grad_norm, self._clip_critic_per_agent)
-        loss_actor, actor_meta = self.loss.actor_loss(sample)
-        self._step("actor", loss_actor, self.loss.actor_network_params.values(True, True),
-                   self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
-        self.target_updater.step()
-        # 0-d tensors on the device: nothing here waits for the device; the Trainer reads them once per
-        # logged episode
-        out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
-        return {**out, **update_diagnostics(critic_meta, actor_meta, lambda x: x.mean(), lambda x: x.std())}
+    def reward_normalisation(self, storage) -> ReplayRewardNormalisation:
+        """MAAC's reward normalisation over ``storage`` (the replay buffer's), by each replica's column."""
+        return ReplayRewardNormalisation(storage, unravel_key(("next", self.loss.tensor_keys.reward)),
+                                         self.layout)
 
-    def _update_replicas(self, sample: TensorDictBase) -> dict:
-        """:meth:`update` of R replicas on their replica-major sample ``[R*B]``: per-sample losses (the loss
-        built with ``reduction="none"``) are averaged within each replica and summed over replicas, so each
-        replica's parameters get the gradient of its own mean loss and nothing from the others."""
-        R = self.replicas
-        per_replica = lambda x: x.reshape(R, -1).mean(1)  # noqa: E731  [R*B, ...] -> [R]
-        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)  # [R*B]
-        loss_qvalue = per_replica(loss_qvalue)
+    def replay_transform(self, storage) -> Optional[Transform]:
+        """:meth:`reward_normalisation` where ``normalise_rewards``: every sampled ``r_i`` becomes
+        ``(r_i - mean_i) / std_i`` over the buffer's stored rewards of agent i; the buffer keeps raw
+        rewards."""
+        return self.reward_normalisation(storage) if self.normalise_rewards else None
+
+    def update(self, sample: TensorDictBase) -> dict:
+        """One gradient step of the critic, then of the policies, then the targets, on a replay sample
+        ``[R*B]`` (replica-major): each loss is averaged within each replica (``self.layout.mean``; the loss
+        is built with ``reduction=self.layout.loss_reduction``) and summed over replicas, so each replica's
+        parameters get the gradient of its own mean loss and nothing from the others."""
+        layout = self.layout
+        loss_qvalue, critic_meta = self.loss.qvalue_loss(sample)
+        loss_qvalue = layout.mean(loss_qvalue)  # [] or [R]
         self._step("critic", loss_qvalue.sum(), self.loss.qvalue_network_params.values(True, True),
                    self.critic_max_grad_norm, self._clip_critic_per_agent)
         loss_actor, actor_meta = self.loss.actor_loss(sample)
-        loss_actor = per_replica(loss_actor)
+        loss_actor = layout.mean(loss_actor)
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
                    self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
         self.target_updater.step()
+        # tensors on the device: nothing here waits for the device; the Trainer reads them once per
+        # logged episode
         out = {"gradient_steps": 1, "loss_actor": loss_actor.detach(), "loss_qvalue": loss_qvalue.detach()}
-        return {**out, **update_diagnostics(critic_meta, actor_meta, per_replica,
-                                            lambda x: x.reshape(R, -1).std(1))}
+        return {**out, **update_diagnostics(critic_meta, actor_meta, layout.mean, layout.std)}
 
 
 def update_diagnostics(critic_meta: dict, actor_meta: dict, mean, std) -> dict:
@@ -336,7 +324,8 @@ def update_diagnostics(critic_meta: dict, actor_meta: dict, mean, std) -> dict:
     ``critic_meta`` may hold ``td_error`` (``Q - y``), ``q`` (``Q_i`` at the buffer actions) and ``target``
     (``y_i``); ``actor_meta`` ``advantage`` (``A_i``) and ``entropy`` (``H(pi_i)``); all per sample and
     agent. ``mean`` and ``std`` reduce a tensor to a 0-d tensor (or, with replicas, to one value per
-    replica ``[R]``). Returns what is there of: ``td_error`` (mean ``|Q - y|``), ``q_mean``,
+    replica ``[R]``: :meth:`ReplicaLayout.mean` and :meth:`ReplicaLayout.std`). Returns what is there of:
+    ``td_error`` (mean ``|Q - y|``), ``q_mean``,
     ``target_mean``, ``advantage_abs`` (mean ``|A_i|``: the advantage's scale; its mean is about 0 by
     construction, E over ``u ~ pi`` of ``Q - b`` being 0), ``advantage_std`` and ``entropy`` (mean; near 0
     means the policies have collapsed onto one action).

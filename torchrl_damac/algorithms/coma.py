@@ -72,14 +72,11 @@ class Coma(Algorithm):
 
     def __init__(self, cfg: ComaConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
-        net = dict(share_params=cfg.share_params, num_cells=cfg.hidden, depth=cfg.depth, device=self.device,
-                   **({"replicas": replicas} if replicas > 1 else {}))
-        self.actor = make_actor(n_agents, obs_dim, n_actions, epsilon=cfg.epsilon_start, **net)
+        self.actor = make_actor(n_agents, obs_dim, n_actions, spec=self.networks, epsilon=cfg.epsilon_start)
         self._mixing = self.actor.module[0].module[1]
-        self.loss = COMALoss(self.actor, make_critic(n_agents, obs_dim, n_actions, **net), gamma=cfg.gamma,
-                             lmbda=cfg.lmbda, entropy_coeff=cfg.entropy_coeff,
-                             # reduced per replica in update
-                             **({"reduction": "none"} if replicas > 1 else {}))
+        self.loss = COMALoss(self.actor, make_critic(n_agents, obs_dim, n_actions, spec=self.networks),
+                             gamma=cfg.gamma, lmbda=cfg.lmbda, entropy_coeff=cfg.entropy_coeff,
+                             reduction=self.layout.loss_reduction)  # reduced per replica in update
         self.optimisers = {"actor": self._adam(self.loss.actor_network_params.values(True, True),
                                                cfg.lr_actor),
                            "critic": self._adam(self.loss.qvalue_network_params.values(True, True),
@@ -108,22 +105,14 @@ class Coma(Algorithm):
 
     def _minibatches(self, rows: int, device) -> list[torch.Tensor]:
         """One pass's critic minibatches: row indices of the flat batch ``[rows]``, a random permutation cut
-        into ``critic_minibatches`` chunks. With R replicas (a replica-major batch) every replica permutes
-        its own rows and each chunk is replica-major: the same number of rows of every replica."""
-        chunks = self.cfg.critic_minibatches
-        if self.replicas == 1:
-            return list(torch.randperm(rows, device=device).chunk(chunks))
-        R, per = self.replicas, rows // self.replicas
-        own = torch.rand(R, per, device=device).argsort(1)  # row r: a uniform permutation of replica r's rows
-        own = own + torch.arange(R, device=device).unsqueeze(1) * per  # as flat row indices, [R, per]
-        return [chunk.reshape(-1) for chunk in own.chunk(chunks, dim=1)]
+        into ``critic_minibatches`` chunks (:meth:`ReplicaLayout.minibatches`: with replicas, every replica
+        permutes its own rows and each chunk holds the same number of rows of every replica)."""
+        return self.layout.minibatches(rows, self.cfg.critic_minibatches, device)
 
     def update(self, batch) -> dict:
         c = self.cfg
-        R = self.replicas
         # a mean over all entries, or over each replica's (dim 0 is replica-major): [R*B, ...] -> [R]
-        per_replica = (lambda x: x.mean()) if R == 1 else (lambda x: x.reshape(R, -1).mean(1))  # noqa: E731
-        spread = (lambda x: x.std()) if R == 1 else (lambda x: x.reshape(R, -1).std(1))  # noqa: E731
+        mean, spread = self.layout.mean, self.layout.std
         self.loss.compute_value_target(batch)
         flat = batch.reshape(-1)
         critic_params = list(self.loss.qvalue_network_params.values(True, True))
@@ -131,22 +120,22 @@ class Coma(Algorithm):
         for _ in range(c.critic_epochs):
             for index in self._minibatches(flat.shape[0], flat.device):
                 loss_q, meta = self.loss.qvalue_loss(flat[index])
-                loss_q = per_replica(loss_q)  # each replica's own mean; their sum steps every replica alone
+                loss_q = mean(loss_q)  # each replica's own mean; their sum steps every replica alone
                 self._step("critic", loss_q.sum(), critic_params, self.critic_max_grad_norm)
                 self.critic_steps += 1
                 if self.critic_steps % c.target_update_interval == 0:  # critic steps K, 2K, 3K, ...
                     self.target_copy.step()  # interval 0: copies the critic now
                 losses_q.append(loss_q.detach())
-                critic_diagnostics.append(update_diagnostics(meta, {}, per_replica, spread))
+                critic_diagnostics.append(update_diagnostics(meta, {}, mean, spread))
         loss_actor, actor_meta = self.loss.actor_loss(flat)
-        loss_actor = per_replica(loss_actor)
+        loss_actor = mean(loss_actor)
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
                    c.max_grad_norm)
         # tensors on the device, 0-d ([R] for replicas), read once per logged episode by the Trainer
         critic = {k: torch.stack([d[k] for d in critic_diagnostics]).mean(0) for k in critic_diagnostics[0]}
         return {"gradient_steps": len(losses_q) + 1, "loss_actor": loss_actor.detach(),
                 "loss_qvalue": torch.stack(losses_q).mean(0), **critic,
-                **update_diagnostics({}, actor_meta, per_replica, spread),
+                **update_diagnostics({}, actor_meta, mean, spread),
                 "epsilon": float(self._mixing.epsilon)}
 
     def _extra_state(self) -> dict:

@@ -2,11 +2,12 @@
 counterfactual critic, off-policy, with the paper's hyperparameters (section V-A)."""
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import torch
 
-from ..modules import make_actor, make_critic
+from ..modules import NetworkSpec, make_actor, make_critic
 from ..objectives import DAMACLoss
 from .base import AlgoConfig, OffPolicyActorCritic
 
@@ -60,25 +61,19 @@ class Damac(OffPolicyActorCritic):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
         self.actor = self.loss.actor_network
 
-    def _networks(self) -> dict:
-        c = self.cfg
-        nets = dict(share_params=c.share_params, num_cells=c.hidden, depth=c.depth, device=self.device,
-                    compute_dtype=PRECISIONS[c.precision])
-        if self.replicas > 1:
-            nets["replicas"] = self.replicas
-        return nets
+    def _network_spec(self) -> NetworkSpec:
+        return dataclasses.replace(super()._network_spec(), compute_dtype=PRECISIONS[self.cfg.precision])
 
     def _build_critic(self):
-        return make_critic(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
+        return make_critic(self.n_agents, self.obs_dim, self.n_actions, spec=self.networks)
 
     def _loss_options(self) -> dict:
         return {}
 
     def _build_loss(self) -> DAMACLoss:
         c = self.cfg
-        actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, **self._networks())
+        actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, spec=self.networks)
         return DAMACLoss(actor, self._build_critic(), beta=c.beta, lambda_reading=c.lambda_reading,
                          lambda_in_actor=c.lambda_in_actor, entropy_coeff=c.entropy_coeff,
-                         entropy_in_target=c.entropy_in_target, **self._loss_options(),
-                         # reduced per replica in update
-                         **({"reduction": "none"} if self.replicas > 1 else {}))
+                         entropy_in_target=c.entropy_in_target, reduction=self.layout.loss_reduction,
+                         **self._loss_options())

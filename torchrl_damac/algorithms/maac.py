@@ -78,10 +78,9 @@ class Maac(Damac):
     supports_replicas = True
 
     def _build_critic(self):
-        c = self.cfg
-        return make_attention_critic(self.n_agents, self.obs_dim, self.n_actions, num_cells=c.hidden,
-                                     heads=c.heads, input_norm=c.input_norm, device=self.device,
-                                     **({"replicas": self.replicas} if self.replicas > 1 else {}))
+        # the spec's num_cells, device and replicas (the attention critic computes in float32)
+        return make_attention_critic(self.n_agents, self.obs_dim, self.n_actions, spec=self.networks,
+                                     heads=self.cfg.heads, input_norm=self.cfg.input_norm)
 
     def _loss_options(self) -> dict:
         return {"attention_reg_coeff": self.cfg.attention_reg_coeff,

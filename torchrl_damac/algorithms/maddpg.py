@@ -60,11 +60,9 @@ class Maddpg(OffPolicyActorCritic):
 
     def _build_loss(self) -> MADDPGLoss:
         c = self.cfg
-        replicas = {"replicas": self.replicas} if self.replicas > 1 else {}
-        self.actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, share_params=c.share_params,
-                                num_cells=c.hidden, depth=c.depth, device=self.device, **replicas)
-        critic = make_maddpg_critic(self.n_agents, self.obs_dim, self.n_actions, num_cells=c.hidden,
-                                    depth=c.depth, device=self.device, **replicas)
+        self.actor = make_actor(self.n_agents, self.obs_dim, self.n_actions, spec=self.networks)
+        # one critic per agent whatever share_params (the spec's num_cells, depth, device and replicas)
+        critic = make_maddpg_critic(self.n_agents, self.obs_dim, self.n_actions, spec=self.networks)
         # the loss takes the logits module; the collector runs the whole actor on the same parameters
         return MADDPGLoss(self.actor.module[0], critic, logits_reg_coeff=c.logits_reg_coeff,
-                          temperature=c.temperature, **({"reduction": "none"} if self.replicas > 1 else {}))
+                          temperature=c.temperature, reduction=self.layout.loss_reduction)

@@ -145,10 +145,10 @@ class Mappo(Algorithm):
 
     def __init__(self, cfg: MappoConfig, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
-        self.actor = make_actor(n_agents, obs_dim, n_actions, share_params=cfg.share_params,
-                                num_cells=cfg.hidden, depth=cfg.depth, device=self.device)
-        critic = make_centralised_value(n_agents, obs_dim, num_cells=cfg.hidden, depth=cfg.depth,
-                                        device=self.device, value=cfg.value, share_params=cfg.share_params)
+        nets = self.networks
+        self.actor = make_actor(n_agents, obs_dim, n_actions, spec=nets)
+        critic = make_centralised_value(n_agents, obs_dim, num_cells=nets.num_cells, depth=nets.depth,
+                                        device=nets.device, value=cfg.value, share_params=nets.share_params)
         self.loss = MAPPOLoss(self.actor, critic, clip_epsilon=cfg.clip_epsilon,
                               entropy_coeff=cfg.entropy_coeff, critic_coeff=cfg.critic_coeff,
                               normalize_advantage=True)

@@ -16,6 +16,7 @@ from torchrl.data import Composite
 from torchrl.modules import ProbabilisticActor
 
 from .batched_mlp import BatchedMultiAgentMLP
+from .spec import NetworkSpec
 
 __all__ = ["EpsilonMixedLogits", "make_actor"]
 
@@ -55,6 +56,7 @@ def make_actor(
     obs_dim: int,
     n_actions: int = 5,
     *,
+    spec: NetworkSpec | None = None,
     share_params: bool = False,
     num_cells: int = 128,
     depth: int = 2,
@@ -70,6 +72,9 @@ def make_actor(
         n_agents: number of agents ``n``.
         obs_dim: size ``o`` of one agent's observation.
         n_actions: number of discrete actions ``A`` (5 in MPE: no-op, -x, +x, -y, +y).
+        spec: the network settings as one :class:`~torchrl_damac.modules.NetworkSpec` (its
+            ``share_params``, ``num_cells``, ``depth``, ``device``, ``compute_dtype`` and ``replicas``), in
+            place of those keywords.
         share_params: one network for all agents (``True``) or one per agent (``False``, default).
         num_cells: width of each hidden layer (128 in the paper).
         depth: number of hidden layers (2 in the paper).
@@ -79,8 +84,8 @@ def make_actor(
             (:class:`EpsilonMixedLogits`, reachable as ``actor.module[0].module[1]``), for COMA.
         compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the MLP's GEMMs and activations
             (float32 parameters and logits; see :class:`BatchedMultiAgentMLP`).
-        replicas: independent copies of the actors side by side (``train.num_seeds``); the batch is then
-            replica-major (see :class:`BatchedMultiAgentMLP`).
+        replicas: independent copies of the actors side by side; the batch is then replica-major (see
+            :class:`BatchedMultiAgentMLP`).
 
     Returns:
         A :class:`~torchrl.modules.ProbabilisticActor` that reads ``(group, "observation")`` float
@@ -97,26 +102,28 @@ def make_actor(
         >>> actor(td)["agents", "action"].shape
         torch.Size([4, 3])
     """
+    spec = NetworkSpec.resolve(spec, "make_actor", share_params=share_params, num_cells=num_cells,
+                               depth=depth, device=device, compute_dtype=compute_dtype, replicas=replicas)
     n_agents = _check_positive_int("n_agents", n_agents)
     obs_dim = _check_positive_int("obs_dim", obs_dim)
     n_actions = _check_positive_int("n_actions", n_actions)
-    num_cells = _check_positive_int("num_cells", num_cells)
-    depth = _check_positive_int("depth", depth)
-    if not isinstance(share_params, bool):
-        raise TypeError(f"share_params must be a bool, got {share_params!r}")
-    device = torch.device(device)
+    num_cells = _check_positive_int("num_cells", spec.num_cells)
+    depth = _check_positive_int("depth", spec.depth)
+    if not isinstance(spec.share_params, bool):
+        raise TypeError(f"share_params must be a bool, got {spec.share_params!r}")
+    device = torch.device(spec.device)
     policy_net = BatchedMultiAgentMLP(
         n_agent_inputs=obs_dim,
         n_agent_outputs=n_actions,
         n_agents=n_agents,
         centralized=False,  # decentralised execution: agent i sees o_i only
-        share_params=share_params,
+        share_params=spec.share_params,
         depth=depth,
         num_cells=num_cells,
         activation_class=nn.LeakyReLU,
         device=device,
-        compute_dtype=compute_dtype,
-        replicas=replicas,
+        compute_dtype=spec.compute_dtype,
+        replicas=spec.replicas,
     )
     if epsilon is not None:
         policy_net = nn.Sequential(policy_net, EpsilonMixedLogits(epsilon))

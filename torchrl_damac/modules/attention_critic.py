@@ -47,6 +47,7 @@ from torch import nn
 
 from .actor import _check_positive_int
 from .batched_mlp import split_replicas
+from .spec import NetworkSpec
 
 __all__ = ["AttentionCritic", "make_attention_critic"]
 
@@ -279,7 +280,7 @@ class AttentionCritic(nn.Module):
         heads: attention heads; ``num_cells`` must be divisible by it (4 in MAAC).
         input_norm: MAAC's input BatchNorm (see the module docstring).
         device: device of the parameters.
-        replicas: independent copies side by side (``train.num_seeds``): every parameter gets R
+        replicas: independent copies side by side: every parameter gets R
             replica-major rows (the shared ``W_q, W_k, W_v`` one set per replica) and the flattened batch
             is R replica-major blocks, each seen only by its replica (BatchNorm statistics included).
 
@@ -381,6 +382,7 @@ def make_attention_critic(
     obs_dim: int,
     n_actions: int = 5,
     *,
+    spec: NetworkSpec | None = None,
     num_cells: int = 128,
     heads: int = 4,
     input_norm: bool = False,
@@ -389,7 +391,10 @@ def make_attention_critic(
     replicas: int = 1,
 ) -> TensorDictModule:
     """:class:`AttentionCritic` as a ``qvalue_network`` for :class:`~torchrl_damac.DAMACLoss` (MAAC);
-    ``replicas`` as there.
+    ``replicas`` as there. ``spec`` (a :class:`~torchrl_damac.modules.NetworkSpec`): ``num_cells``,
+    ``device`` and ``replicas`` as one value, in place of those keywords (the attention critic has its own
+    layers, one encoder per agent, and computes in float32: the spec's ``depth``, ``share_params`` and
+    ``compute_dtype`` are the other networks').
 
     Returns:
         A :class:`~tensordict.nn.TensorDictModule` reading ``(group, "observation")`` ``[*B, n, o]``
@@ -406,8 +411,10 @@ def make_attention_critic(
         >>> critic(td)["agents", "action_value"].shape
         torch.Size([4, 3, 5])
     """
-    critic = AttentionCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, heads=heads,
-                             input_norm=input_norm, device=device, replicas=replicas)
+    spec = NetworkSpec.resolve(spec, "make_attention_critic", num_cells=num_cells, device=device,
+                               replicas=replicas)
+    critic = AttentionCritic(n_agents, obs_dim, n_actions, num_cells=spec.num_cells, heads=heads,
+                             input_norm=input_norm, device=spec.device, replicas=spec.replicas)
     return TensorDictModule(
         critic,
         in_keys=[(group, "observation"), (group, "action")],

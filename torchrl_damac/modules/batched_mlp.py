@@ -19,10 +19,11 @@ CPUs without bfloat16 GEMMs the GEMMs go through float32 with the same numbers
 Shared or centralised networks, and MLPs with layers other than ``Linear`` and elementwise
 activations, use the parent's forward unchanged.
 
-``replicas=R`` holds R independent copies of the n agents' networks (``train.num_seeds``: seeds side
-by side in one process): the parameters have R*n rows, replica r's agent i in row ``r*n + i``, and the
-leading batch is *replica-major*: of the ``M`` flattened batch rows, rows ``[r*M/R, (r+1)*M/R)`` belong
-to replica r. One ``bmm`` per layer still computes every replica's every agent; replicas share nothing.
+``replicas=R`` holds R independent copies of the n agents' networks (seeds side by side in one
+process, :mod:`torchrl_damac.replica_layout`): the parameters have R*n rows, replica r's agent i in row
+``r*n + i``, and the leading batch is *replica-major*: of the ``M`` flattened batch rows, rows
+``[r*M/R, (r+1)*M/R)`` belong to replica r. One ``bmm`` per layer still computes every replica's every
+agent; replicas share nothing.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ import torch.nn.functional as F
 from torch import nn
 from torchrl.modules import MultiAgentMLP
 
+from ..replica_layout import split_replicas
 from .bf16_gemm import bf16_gemms
 
 __all__ = ["BatchedMultiAgentMLP", "agent_major_mlp", "split_replicas"]
@@ -157,13 +159,3 @@ class BatchedMultiAgentMLP(MultiAgentMLP):
         n_out = out.shape[1]
         out = out.view(R, n, n_out, -1).permute(0, 3, 1, 2)  # [R, M/R, n, out]
         return out.to(x.dtype).contiguous().view(*batch, n, n_out)
-
-
-def split_replicas(x: torch.Tensor, replicas: int) -> torch.Tensor:
-    """``x`` ``[M, ...]`` as ``[R, M/R, ...]`` (its R replica-major blocks), or a ``ValueError`` if R
-    does not divide M."""
-    if x.shape[0] % replicas:
-        raise ValueError(f"a batch of {x.shape[0]} rows does not split into {replicas} replicas "
-                         "(train.num_seeds): the batch must hold the same number of rows for every replica, "
-                         "replica-major")
-    return x.reshape(replicas, x.shape[0] // replicas, *x.shape[1:])

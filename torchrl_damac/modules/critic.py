@@ -29,9 +29,11 @@ import torch
 import torch.nn.functional as F
 from tensordict.nn import TensorDictModule
 from torch import nn
+
 from .actor import _check_positive_int
 from .batched_mlp import BatchedMultiAgentMLP, agent_major_mlp, split_replicas
 from .bf16_gemm import bf16_gemms
+from .spec import NetworkSpec
 
 __all__ = ["CounterfactualCritic", "counterfactual_inputs", "make_critic"]
 
@@ -85,9 +87,8 @@ class CounterfactualCritic(nn.Module):
         device: device of the parameters.
         compute_dtype: ``None`` (float32) or ``torch.bfloat16`` for the per-agent MLP's GEMMs and
             activations (float32 parameters and output; see :class:`BatchedMultiAgentMLP`).
-        replicas: independent copies of the critics side by side (``train.num_seeds``): the batch is
-            replica-major and replica r's critic reads only replica r's rows (see
-            :class:`BatchedMultiAgentMLP`).
+        replicas: independent copies of the critics side by side: the batch is replica-major and
+            replica r's critic reads only replica r's rows (see :class:`BatchedMultiAgentMLP`).
 
     Shapes:
         ``forward(observation [*B, n, o] float, action [*B, n] int64) -> [*B, n, A] float`` with
@@ -206,6 +207,7 @@ def make_critic(
     obs_dim: int,
     n_actions: int = 5,
     *,
+    spec: NetworkSpec | None = None,
     share_params: bool = False,
     num_cells: int = 128,
     depth: int = 2,
@@ -215,6 +217,10 @@ def make_critic(
     replicas: int = 1,
 ) -> TensorDictModule:
     """The :class:`CounterfactualCritic` as the ``qvalue_network`` of :class:`~torchrl_damac.DAMACLoss`.
+
+    ``spec`` (a :class:`~torchrl_damac.modules.NetworkSpec`) gives ``share_params``, ``num_cells``,
+    ``depth``, ``device``, ``compute_dtype`` and ``replicas`` as one value, in place of those keywords (as
+    :class:`CounterfactualCritic` documents them).
 
     Returns:
         A :class:`~tensordict.nn.TensorDictModule` reading ``(group, "observation")`` float
@@ -230,9 +236,11 @@ def make_critic(
         >>> critic(td)["agents", "action_value"].shape
         torch.Size([4, 3, 5])
     """
+    spec = NetworkSpec.resolve(spec, "make_critic", share_params=share_params, num_cells=num_cells,
+                               depth=depth, device=device, compute_dtype=compute_dtype, replicas=replicas)
     critic = CounterfactualCritic(
-        n_agents, obs_dim, n_actions, share_params=share_params, num_cells=num_cells, depth=depth,
-        device=device, compute_dtype=compute_dtype, replicas=replicas,
+        n_agents, obs_dim, n_actions, share_params=spec.share_params, num_cells=spec.num_cells,
+        depth=spec.depth, device=spec.device, compute_dtype=spec.compute_dtype, replicas=spec.replicas,
     )
     return TensorDictModule(
         critic,

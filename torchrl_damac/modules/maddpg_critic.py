@@ -13,6 +13,7 @@ from torch import nn
 
 from .actor import _check_positive_int
 from .batched_mlp import BatchedMultiAgentMLP
+from .spec import NetworkSpec
 
 __all__ = ["MADDPGCritic", "make_maddpg_critic"]
 
@@ -50,15 +51,20 @@ class MADDPGCritic(nn.Module):
         return self.mlp(torch.cat((joint_obs, joint_action), -1))  # [*B, n, 1]
 
 
-def make_maddpg_critic(n_agents: int, obs_dim: int, n_actions: int = 5, *, num_cells: int = 128,
-                       depth: int = 2, device: torch.device | str = "cpu", group: str = "agents",
-                       replicas: int = 1) -> TensorDictModule:
+def make_maddpg_critic(n_agents: int, obs_dim: int, n_actions: int = 5, *, spec: NetworkSpec | None = None,
+                       num_cells: int = 128, depth: int = 2, device: torch.device | str = "cpu",
+                       group: str = "agents", replicas: int = 1) -> TensorDictModule:
     """:class:`MADDPGCritic` reading ``(group, "observation")`` and ``(group, "joint_action")``, writing
     ``(group, "state_action_value")`` ``[*B, n, 1]`` (the ``qvalue_network`` of
     :class:`~torchrl_damac.objectives.MADDPGLoss`).
     ``replicas=R``: R independent copies side by side, on a replica-major batch (see
-    :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`)."""
-    critic = MADDPGCritic(n_agents, obs_dim, n_actions, num_cells=num_cells, depth=depth, device=device,
-                          replicas=replicas)
+    :class:`~torchrl_damac.modules.batched_mlp.BatchedMultiAgentMLP`).
+    ``spec`` (a :class:`~torchrl_damac.modules.NetworkSpec`): ``num_cells``, ``depth``, ``device`` and
+    ``replicas`` as one value, in place of those keywords; the critics are always one per agent, in float32
+    (the spec's ``share_params`` and ``compute_dtype`` are the actor's)."""
+    spec = NetworkSpec.resolve(spec, "make_maddpg_critic", num_cells=num_cells, depth=depth, device=device,
+                               replicas=replicas)
+    critic = MADDPGCritic(n_agents, obs_dim, n_actions, num_cells=spec.num_cells, depth=spec.depth,
+                          device=spec.device, replicas=spec.replicas)
     return TensorDictModule(critic, in_keys=[(group, "observation"), (group, "joint_action")],
                             out_keys=[(group, "state_action_value")])

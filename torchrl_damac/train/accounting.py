@@ -35,11 +35,12 @@ class EpisodeAccounting:
 
     Args:
         scenario: the env's scenario (radii, episode length).
-        replica: with seeds side by side (``train.num_seeds``), this replica's index: the update
-            diagnostics are then ``[R]`` tensors and its row reads entry ``replica``.
+        replica: this run's replica index among seeds side by side (``train.num_seeds``; 0 for a single
+            run): an update diagnostic that is a ``[R]`` tensor, one value per replica, is read at entry
+            ``replica``; 0-d tensors and numbers are every replica's.
     """
 
-    def __init__(self, scenario, replica: int | None = None):
+    def __init__(self, scenario, replica: int = 0):
         self.scenario = scenario
         self.replica = replica
         self.sums = None  # {quantity: [E]} over the running episodes
@@ -60,8 +61,7 @@ class EpisodeAccounting:
         done = batch.get(("next", "done"))[..., -1, 0]  # episodes end on a batch's last step (lockstep envs)
         if not bool(done.any()):
             return []
-        losses_now = {k: float(v if self.replica is None or not torch.is_tensor(v) or v.ndim == 0
-                               else v[self.replica])
+        losses_now = {k: float(v[self.replica] if torch.is_tensor(v) and v.ndim else v)
                       for k, v in self.last_losses.items()}
         rows = []
         for e in torch.nonzero(done).flatten().tolist():

@@ -45,11 +45,12 @@ from ..algorithms import build_algorithm
 from ..analysis.plots import heatmap_stages, plot_heatmaps, plot_reward_curve
 from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS
-from .builders import build_buffer, build_env
+from ..replica_layout import ReplicaLayout
+from .builders import build_env
 from .checkpoints import buffer_state, read_checkpoint, restore_buffer, write_checkpoint
 from .config import RunConfig
 from .evaluation import EVAL_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions, write_rollout_gif
-from .replicas import ReplicaRecords, build_replica_buffer, replica_seeds, seed_replica_parameters
+from .replicas import accounting_state, build_replicated, load_accounting_state, replica_records
 from .tables import rewind_logger
 
 __all__ = ["Trainer", "TrainingInterrupted", "TRAIN_COLUMNS", "EVAL_COLUMNS"]
@@ -99,7 +100,8 @@ class Trainer:
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         t = cfg.train
-        R = self.num_replicas = t.num_seeds
+        layout = self.layout = ReplicaLayout(t.num_seeds)  # replica-major batches of R = train.num_seeds
+        R = layout.count
         torch.set_num_threads(t.threads)
         tune_cpu_runtime()  # flush denormals, keep freed memory (see torchrl_damac/runtime.py)
         torch.manual_seed(cfg.seed)
@@ -110,35 +112,22 @@ class Trainer:
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
         sizes = (self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
-        self.algorithm = build_algorithm(cfg.algo, *sizes, replicas=R)
-        if R > 1:  # replica r starts from the networks the single run of seed + r starts from
-            singles = []
-            for seed in replica_seeds(cfg.seed, R):
-                torch.manual_seed(seed)
-                singles.append(build_algorithm(cfg.algo, *sizes))
-            seed_replica_parameters(self.algorithm, singles)
-            torch.manual_seed(cfg.seed)
+        # replica r starts from the networks the single run of seed + r starts from
+        self.algorithm = build_replicated(lambda **kw: build_algorithm(cfg.algo, *sizes, **kw), layout,
+                                          cfg.seed)
         on_policy = self.algorithm.on_policy
         # on-policy: whole episodes per batch; off-policy: short batches, validated to divide an episode
         self.steps_per_batch = (
             self.scenario.max_steps if on_policy else cfg.steps_per_batch(self.scenario.max_steps))
-        if on_policy:
-            self.buffer = None
-        elif R == 1:
-            self.buffer = build_buffer(cfg)
-        else:
-            self.buffer = build_replica_buffer(t.buffer_size, t.batch_size, R, cfg.device)
+        self.buffer = None if on_policy else layout.replay_buffer(t.buffer_size, t.batch_size, cfg.device)
+        # what the algorithm does to every replay sample (MAAC: reward normalisation), as a TorchRL
+        # replay-buffer transform: run on sample, its inverse on extend
+        self.replay_transform = None if on_policy else self.algorithm.replay_transform(self.buffer.storage)
+        if self.replay_transform is not None:
+            self.buffer.append_transform(self.replay_transform)
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
-        if R == 1:
-            self.records = [ReplicaRecords.create(cfg.seed, self.run_dir, self.scenario, None, logger)]
-        else:
-            loggers = list(logger) if logger is not None else [None] * R
-            self.records = [ReplicaRecords.create(seed, self.run_dir / f"seed{seed}", self.scenario, r,
-                                                  loggers[r])
-                            for r, seed in enumerate(replica_seeds(cfg.seed, R))]
-            self._write_replica_configs()
+        self.records = replica_records(cfg, self.run_dir, self.scenario, layout, logger)
         self._stored_keys = None
-        self._reward_stats = None  # (mean, std) of the buffer's rewards, see reward_statistics
         self._resume_rng = None
 
     # one replica's records under the names of a single run (replica 0's when there are several)
@@ -161,15 +150,6 @@ class Trainer:
     @property
     def eval_episode_table(self):
         return self.records[0].eval_episode_table
-
-    def _write_replica_configs(self) -> None:
-        """Each replica's ``config.yaml``: the single run of its seed (``train.num_seeds=1``)."""
-        from omegaconf import OmegaConf
-
-        for record in self.records:
-            single = dataclasses.replace(self.cfg, seed=record.seed,
-                                         train=dataclasses.replace(self.cfg.train, num_seeds=1), resume=None)
-            OmegaConf.save(OmegaConf.structured(single), record.run_dir / "config.yaml")
 
     # the algorithm's parts, under the names TorchRL users look for
     @property
@@ -202,7 +182,7 @@ class Trainer:
         MAAC skips, and does not defer, the cycles before that.
         """
         t = self.cfg.train
-        envs, steps = batch_shape[0] // self.num_replicas, batch_shape[-1]  # one replica's rollouts
+        envs, steps = batch_shape[0] // self.layout.count, batch_shape[-1]  # one replica's rollouts
         k = np.arange(1, steps + 1)
         after = env_steps_before + k * envs
         crossed = after // t.steps_per_update - (after - envs) // t.steps_per_update
@@ -210,43 +190,22 @@ class Trainer:
         return int((crossed * filled).sum())
 
     def update(self) -> dict:
-        """One off-policy update on one uniform replay sample (rewards normalised if the algorithm
-        asks, then shaped by ``beta * lambda`` if lambda reaches it through the reward)."""
+        """One off-policy update on one uniform replay sample (through the buffer's transform: rewards
+        normalised if the algorithm asks, see :meth:`reward_statistics`), shaped by ``beta * lambda`` if
+        lambda reaches the algorithm through the reward."""
         sample = self.buffer.sample()
-        if getattr(self.algorithm, "normalise_rewards", False):
-            mean, std = self.reward_statistics()
-            key = self._reward_key()
-            reward = sample.get(key)  # [batch, n, 1] (replicas: [R*batch, n, 1], replica-major)
-            shape = reward.shape
-            if self.num_replicas > 1:  # each replica's rows by its own column's statistics
-                reward = reward.view(self.num_replicas, -1, *shape[1:])
-                mean, std = mean.unsqueeze(1), std.unsqueeze(1)
-            # a new tensor: the buffer keeps raw rewards
-            sample.set(key, ((reward - mean) / std).reshape(shape))
         self.algorithm.shape_rewards(sample)  # the sample is a copy: the buffer keeps raw rewards
         out = self.algorithm.update(sample)
         self.counters["updates"] += out.get("gradient_steps", 1)
         return out
 
-    def _reward_key(self) -> tuple:
-        """The reward key under ``"next"``, where transitions hold r_t."""
-        return unravel_key(("next", self.loss.tensor_keys.reward))
-
     def reward_statistics(self) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-agent mean and std (``[n, 1]`` each; ``[R, n, 1]`` for R replicas, each over its own column)
         of every reward the replay buffer holds, as MAAC normalises them (``numpy.std``, ddof 0; a std
-        below 1e-8 counts as 1e-8).
-
-        Computed from the storage itself, so it is exact whatever the buffer has overwritten; cached
-        until the next ``extend``.
-        """
-        if self._reward_stats is None:
-            storage = self.buffer.storage
-            # LazyTensorStorage fills slots 0..len-1 in order and then wraps, so its first len(storage)
-            # slots are exactly what it holds; indexing the storage gives them as views (no copy)
-            rewards = storage[: len(storage)].get(self._reward_key())  # [N, n, 1] or [N, R, n, 1]
-            self._reward_stats = (rewards.mean(0), rewards.std(0, correction=0).clamp_min(1e-8))
-        return self._reward_stats
+        below 1e-8 counts as 1e-8): those the buffer's normalisation transform uses (cached until the next
+        ``extend``), or computed now where the algorithm does not normalise."""
+        transform = self.replay_transform or self.algorithm.reward_normalisation(self.buffer.storage)
+        return transform.statistics()
 
     def _store(self, batch: TensorDictBase) -> None:
         if self._stored_keys is None:
@@ -255,23 +214,19 @@ class Trainer:
                 wanted |= {unravel_key(("next", "agents", "lambda"))}
             keys = batch.keys(True, True)
             self._stored_keys = [k for k in keys if wanted is None or k in wanted]
-        data = batch.select(*self._stored_keys)
-        if self.num_replicas == 1:
-            self.buffer.extend(data.reshape(-1))
-        else:  # [R*E, T] -> [E*T, R]: every replica's transitions in its own column
-            self.buffer.extend(data.reshape(self.num_replicas, -1).permute(1, 0).contiguous())
-        self._reward_stats = None
+        # [R*E, T] -> [E*T] (or [E*T, R]: every replica's transitions in its own column)
+        self.buffer.extend(self.layout.replay_items(batch.select(*self._stored_keys)))
 
     def _learn_off_policy(self, batch: TensorDictBase) -> list[dict]:
         cycles = self._update_cycles_due(self.counters["env_steps"], len(self.buffer), batch.shape)
         self._store(batch)
-        self.counters["env_steps"] += batch.numel() // self.num_replicas
+        self.counters["env_steps"] += batch.numel() // self.layout.count
         return [self.update() for _ in range(cycles * self.cfg.train.updates_per_cycle)]
 
     # -------------------------------------------------------- on-policy updates
     def _learn_on_policy(self, batch: TensorDictBase) -> list[dict]:
         """The algorithm learns from this batch of whole episodes ``[E, T]`` once."""
-        self.counters["env_steps"] += batch.numel() // self.num_replicas
+        self.counters["env_steps"] += batch.numel() // self.layout.count
         data = self.algorithm.shape_rewards(batch.clone()) if self.algorithm.reward_shaping else batch
         out = self.algorithm.update(data)
         self.counters["updates"] += out.get("gradient_steps", 1)
@@ -284,19 +239,11 @@ class Trainer:
         rows)]``; saves their positions for the heatmaps."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
         results = []
-        for record, part in zip(self.records, self._replica_parts(data)):
+        for record, part in zip(self.records, self.layout.parts(data)):
             positions = heatmap_positions(part, self.cfg.train.heatmap_episodes)
             np.save(record.run_dir / "trajectories" / f"eval_{self.counters['episodes']:07d}.npy", positions)
             results.append(evaluation_summary(part, self.scenario, self.counters))
         return results
-
-    def _replica_parts(self, data: TensorDictBase) -> list[TensorDictBase]:
-        """A replica-major batch ``[R*E, ...]`` as each replica's ``[E, ...]`` (the batch itself when
-        R = 1)."""
-        if self.num_replicas == 1:
-            return [data]
-        rows = data.shape[0] // self.num_replicas
-        return [data[r * rows:(r + 1) * rows] for r in range(self.num_replicas)]
 
     # -------------------------------------------------------------- checkpoints
     def checkpoint_path(self) -> Path:
@@ -312,8 +259,7 @@ class Trainer:
             "optimisers": algo_state["optimisers"],
             "algorithm": algo_state["extra"],
             "env": self.env.base_env.snapshot(),
-            **(self.accounting.state_dict() if self.num_replicas == 1
-               else {"replica_accounting": [r.accounting.state_dict() for r in self.records]}),
+            **accounting_state(self.records),
             "torch_rng": torch.get_rng_state(),
             "buffer": buffer_state(self.buffer) if self.cfg.train.checkpoint_buffer else None,
         }
@@ -331,9 +277,7 @@ class Trainer:
         self.counters = dict(state["counters"])
         self.algorithm.set_env_steps(self.counters["env_steps"])
         self.env.base_env.restore(state["env"])
-        accounting = [state] if self.num_replicas == 1 else state["replica_accounting"]
-        for record, acc in zip(self.records, accounting, strict=True):
-            record.accounting.load_state_dict(acc)
+        load_accounting_state(self.records, state)
         if self.buffer is not None:
             restore_buffer(self.buffer, state["buffer"])
         self._resume_rng = state["torch_rng"]
@@ -374,7 +318,7 @@ class Trainer:
         steps = (planned - self.counters["episodes"]) // envs * self.scenario.max_steps
         if self.algorithm.on_policy or steps <= 0 or self.counters["updates"]:
             return notes
-        shape = (self.num_replicas * envs, steps)
+        shape = (self.layout.count * envs, steps)
         if self._update_cycles_due(self.counters["env_steps"], len(self.buffer), shape) == 0:
             collected = min(len(self.buffer) + steps * envs, t.buffer_size)
             if collected < t.batch_size:
@@ -425,7 +369,7 @@ class Trainer:
                 self.algorithm.set_env_steps(self.counters["env_steps"])  # schedules for the next batch
                 self.counters["wall_time"] = time.perf_counter() - start
                 rows = []
-                for record, part in zip(self.records, self._replica_parts(batch)):
+                for record, part in zip(self.records, self.layout.parts(batch)):
                     counters = dict(self.counters)  # each replica counts its own (equal) episodes
                     rows = record.accounting.add(part, losses, counters)
                     for row in rows:
@@ -522,7 +466,7 @@ class Trainer:
         ``frames`` frames; returns the (first replica's) path."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
         paths = [write_rollout_gif(self.scenario, part, path or record.run_dir / "rollout.gif", frames)
-                 for record, part in zip(self.records, self._replica_parts(data))]
+                 for record, part in zip(self.records, self.layout.parts(data))]
         return paths[0]
 
 

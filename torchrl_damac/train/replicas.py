@@ -1,4 +1,5 @@
-"""Seeds side by side in one process (``train.num_seeds=R``): R independent replicas of one run.
+"""Seeds side by side in one process (``train.num_seeds=R``): R independent replicas of one run, the
+training loop's side (the tensor and replay layout is :class:`~torchrl_damac.replica_layout.ReplicaLayout`).
 
 The R replicas share the process, not their state:
 
@@ -11,8 +12,9 @@ The R replicas share the process, not their state:
   its own mean (the algorithm reduces per replica) and gradient clipping is per replica, so no gradient
   crosses replicas;
 * **replay**: one TorchRL ``LazyTensorStorage`` whose items are ``[R]``: replica r's transitions live
-  in column r, and :class:`ReplicaSampler` draws every replica's own uniform indices (its own slice of
-  each random draw), so a replica never reads another's data;
+  in column r, and :class:`~torchrl_damac.replica_layout.ReplicaSampler` draws every replica's own
+  uniform indices (its own slice of each random draw), so a replica never reads another's data; MAAC's
+  reward normalisation reads each replica's own column;
 * **files**: replica r writes ``<run_dir>/seed<seed + r>/`` with the artifacts of a single run (its
   ``config.yaml`` is that single run's); the checkpoint of all replicas is ``<run_dir>/checkpoint.pt``.
 
@@ -21,70 +23,25 @@ Evaluation runs every replica on the same fixed evaluation episodes as a single 
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import torch
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.replay_buffers.samplers import Sampler
 
+from ..replica_layout import ReplicaLayout, ReplicaSampler, build_replica_buffer
 from .accounting import TRAIN_COLUMNS, EpisodeAccounting
 from .evaluation import EVAL_COLUMNS, EVAL_EPISODE_COLUMNS
 from .tables import CsvTable
 
-__all__ = ["ReplicaRecords", "ReplicaSampler", "build_replica_buffer", "replica_seeds",
-           "seed_replica_parameters"]
+__all__ = ["ReplicaRecords", "ReplicaSampler", "accounting_state", "build_replica_buffer", "build_replicated",
+           "load_accounting_state", "replica_records", "replica_seeds", "seed_replica_parameters"]
 
 
 def replica_seeds(seed: int, num_seeds: int) -> list[int]:
     """The seeds of ``train.num_seeds`` replicas started at ``seed``: ``seed, seed + 1, ...``."""
-    return [seed + r for r in range(num_seeds)]
-
-
-class ReplicaSampler(Sampler):
-    """Uniform replay with replacement for R replicas stored as ``[capacity, R]``.
-
-    ``sample(storage, R * B)`` returns the index pair ``(slot [R*B], replica [R*B])``, replica-major:
-    rows ``[r*B, (r+1)*B)`` are B uniform slots of replica r's column. One ``randint`` of shape
-    ``[R, B]`` draws every replica's indices; row r of it is replica r's alone.
-    """
-
-    def __init__(self, replicas: int):
-        self.replicas = int(replicas)
-
-    def sample(self, storage, batch_size: int) -> tuple[Any, dict]:
-        if len(storage) == 0:
-            raise RuntimeError("Cannot sample from an empty storage.")
-        R = self.replicas
-        if batch_size % R:
-            raise ValueError(f"a replay sample of {batch_size} does not split into {R} replicas")
-        device = getattr(storage, "device", None)
-        slot = torch.randint(len(storage), (R, batch_size // R), generator=storage._rng, device=device)
-        replica = torch.arange(R, device=device).repeat_interleave(batch_size // R)
-        return (slot.reshape(-1), replica), {}
-
-    def _empty(self) -> None:
-        pass
-
-    def dumps(self, path) -> None:
-        pass
-
-    def loads(self, path) -> None:
-        pass
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, state_dict: dict) -> None:
-        return
-
-
-def build_replica_buffer(buffer_size: int, batch_size: int, replicas: int, device) -> TensorDictReplayBuffer:
-    """A replay buffer of ``buffer_size`` transitions per replica; ``sample()`` gives ``[R * batch_size]``
-    (replica-major). ``extend`` takes ``[N, R]``: N transitions of every replica."""
-    return TensorDictReplayBuffer(storage=LazyTensorStorage(buffer_size, device=device),
-                                  sampler=ReplicaSampler(replicas), batch_size=replicas * batch_size)
+    return ReplicaLayout(num_seeds).seeds(seed)
 
 
 def seed_replica_parameters(replicated, singles) -> None:
@@ -98,6 +55,22 @@ def seed_replica_parameters(replicated, singles) -> None:
                 and value.shape != parts[0][key].shape):
             state[key] = torch.cat([p[key] for p in parts])
     replicated.loss.load_state_dict(state)
+
+
+def build_replicated(build: Callable[..., Any], layout: ReplicaLayout, seed: int):
+    """``build(replicas=R)``, an algorithm whose replica r starts from the networks the single run of seed
+    ``seed + r`` starts from (``build()`` under ``torch.manual_seed(seed + r)``); the global generator is
+    then reset to ``seed``. One replica: ``build(replicas=1)`` as is, on the generator as it stands."""
+    algorithm = build(replicas=layout.count)
+    if layout.count == 1:
+        return algorithm
+    singles = []
+    for replica_seed in layout.seeds(seed):
+        torch.manual_seed(replica_seed)
+        singles.append(build())
+    seed_replica_parameters(algorithm, singles)
+    torch.manual_seed(seed)
+    return algorithm
 
 
 @dataclass
@@ -114,7 +87,7 @@ class ReplicaRecords:
     logger_skip_through: int = -1  # episodes the logger already holds (set on resume)
 
     @classmethod
-    def create(cls, seed: int, run_dir: Path, scenario, replica, logger=None) -> "ReplicaRecords":
+    def create(cls, seed: int, run_dir: Path, scenario, replica: int = 0, logger=None) -> "ReplicaRecords":
         run_dir = Path(run_dir)
         (run_dir / "trajectories").mkdir(parents=True, exist_ok=True)
         return cls(seed, run_dir, EpisodeAccounting(scenario, replica=replica),
@@ -128,3 +101,42 @@ class ReplicaRecords:
         for k, v in row.items():
             if k != "episode" and isinstance(v, (int, float)):
                 self.logger.log_scalar(f"{prefix}/{k}", v, step=int(row["episode"]))
+
+
+def replica_records(cfg, run_dir: Path, scenario, layout: ReplicaLayout, logger=None) -> list[ReplicaRecords]:
+    """Every replica's :class:`ReplicaRecords`: one replica writes into ``run_dir`` with ``logger``; R
+    replicas into ``run_dir/seed<k>/``, each with its ``config.yaml`` (the single run of its seed) and its
+    logger of ``logger`` (a sequence of R, or ``None``)."""
+    run_dir = Path(run_dir)
+    if layout.count == 1:
+        return [ReplicaRecords.create(cfg.seed, run_dir, scenario, 0, logger)]
+    loggers = list(logger) if logger is not None else [None] * layout.count
+    records = [ReplicaRecords.create(seed, run_dir / f"seed{seed}", scenario, r, loggers[r])
+               for r, seed in enumerate(layout.seeds(cfg.seed))]
+    _write_replica_configs(cfg, records)
+    return records
+
+
+def _write_replica_configs(cfg, records: list[ReplicaRecords]) -> None:
+    """Each replica's ``config.yaml``: the single run of its seed (``train.num_seeds=1``)."""
+    from omegaconf import OmegaConf
+
+    for record in records:
+        single = dataclasses.replace(cfg, seed=record.seed, train=dataclasses.replace(cfg.train, num_seeds=1),
+                                     resume=None)
+        OmegaConf.save(OmegaConf.structured(single), record.run_dir / "config.yaml")
+
+
+def accounting_state(records: list[ReplicaRecords]) -> dict:
+    """The checkpoint's entries for the records' running episode sums: a single run's at the top level (the
+    checkpoint of a run without replicas), R replicas' as the list ``replica_accounting``."""
+    if len(records) == 1:
+        return records[0].accounting.state_dict()
+    return {"replica_accounting": [r.accounting.state_dict() for r in records]}
+
+
+def load_accounting_state(records: list[ReplicaRecords], state: dict) -> None:
+    """Restore :func:`accounting_state` from a checkpoint's ``state``."""
+    parts = [state] if len(records) == 1 else state["replica_accounting"]
+    for record, part in zip(records, parts, strict=True):
+        record.accounting.load_state_dict(part)
