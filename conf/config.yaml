@@ -1,7 +1,7 @@
 # torchrl_damac training app: `damac-train env=bottleneck algo=damac algo.beta=0 seed=3 train.episodes=200 logger=csv`
 defaults:
   - run_schema          # typed schema (torchrl_damac.train.config.RunConfig): unknown keys are errors
-  - env: bottleneck     # bottleneck | crossing_corridor | open_room | custom (env.map_file: your ASCII map)
+  - env: bottleneck     # a map of torchrl_damac/envs/maps/ by its stem (bottleneck | crossing_corridor | open_room | ...) | custom (env.map_file: your ASCII map)
   - algo: damac         # damac | maac | coma | maddpg | mappo
   - logger: csv         # csv | wandb | none
   - experiment: quick   # quick (minutes on two cores) | paper (section V-A)

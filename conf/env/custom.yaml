@@ -1,9 +1,11 @@
-# Your own map, one file: `damac-train env=custom env.map_file=docs/maps/two_doors.txt`. A map file is a
+# Your own map, one file: `damac-train env.map_file=docs/maps/two_doors.txt` (the same as
+# `damac-train env=custom env.map_file=docs/maps/two_doors.txt`, which the app makes of it). A map file is a
 # header of settings (`# n_agents: 2`, `# max_steps: 100`, `# routes: S->G`, ...) above an ASCII map
 # ('#' wall, '.' free, a letter marks a free cell of that named area); docs/guide/maps.md describes it.
 # The package's own maps need no config file: env=<name> and env.name=<name> pick
-# torchrl_damac/envs/maps/<name>.txt (bottleneck, crossing_corridor, open_room), registered from that folder
-# by torchrl_damac.train.config.register_configs. Any env.* key below that is set overrides the map's header.
+# torchrl_damac/envs/maps/<name>.txt (bottleneck, crossing_corridor, open_room, any map file put there),
+# registered from that folder by torchrl_damac.train.config.register_configs. Any env.* key below that is
+# set overrides the map's header.
 defaults:
   - env_schema
 name: custom

@@ -15,8 +15,9 @@ from hydra import compose, initialize_config_module
 from hydra.errors import ConfigCompositionException
 
 from torchrl_damac.train import RunConfig, Trainer
-from torchrl_damac.train.app import resumed_config, run, to_run_config
+from torchrl_damac.train.app import run, to_run_config
 from torchrl_damac.train.config import register_configs
+from torchrl_damac.train.resume import resumed_config
 
 TINY = [
     "train.episodes=16", "train.eval_every=8", "train.checkpoint_every=8", "train.batch_size=64",
@@ -72,9 +73,28 @@ def test_paper_preset_matches_section_v_a():
         1e-3, 1e-3, 1e-3, 0.99, 1.0, 10_000)
 
 
-def test_unknown_config_key_is_rejected():
-    with pytest.raises(ConfigCompositionException, match="no_such_key"):
-        compose_cfg(["train.no_such_key=1"])
+#: a choice of each group's entries: a map's (ConfigStore), custom.yaml, an algorithm's and a logger's yaml
+GROUPS = [[], ["env=open_room"], ["env=custom"], ["algo=maac"], ["logger=wandb"]]
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_unknown_config_key_is_rejected(group):
+    """Every group's schema refuses a key it does not have."""
+    for key in ("env", "algo", "train", "logger"):
+        with pytest.raises(ConfigCompositionException, match=f"{key}.no_such_key"):
+            compose_cfg([*group, f"{key}.no_such_key=1"])
+
+
+@pytest.mark.parametrize("group", GROUPS)
+def test_a_value_of_the_wrong_type_is_rejected(group):
+    for override, cause in [("env.num_envs=abc", "could not be converted to Integer"),
+                            ("env.routes=3", "is not a ListConfig"),
+                            ("algo.beta=abc", "could not be converted to Float"),
+                            ("train.episodes=1.5", "could not be converted to Integer"),
+                            ("logger.offline=maybe", "is not a valid bool")]:
+        with pytest.raises(ConfigCompositionException, match=f"override {override}") as err:
+            compose_cfg([*group, override])
+        assert cause in str(err.value.__cause__)
 
 
 def test_unknown_scenario_or_algorithm_lists_the_known_ones():
@@ -207,7 +227,8 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
                                             "train.checkpoint_every=0", "algo.normalise_rewards=true"]))
     trainer = Trainer(cfg, tmp_path)
     trainer.train()
-    stored = trainer.buffer[:]  # every transition the buffer holds, [N]
+    # every transition the buffer holds, as stored (reading through the buffer applies its transforms), [N]
+    stored = trainer.buffer.storage[: len(trainer.buffer)].clone()
     raw = stored.get(("next", "agents", "reward")).numpy()  # [N, n, 1]
     mean, std = trainer.reward_statistics()
     np.testing.assert_allclose(mean.numpy(), raw.mean(0), rtol=1e-5, atol=1e-6)
@@ -236,4 +257,5 @@ def test_normalised_rewards_are_maac_buffer_statistics(tmp_path):
         np.testing.assert_allclose(reward.numpy(), expected, rtol=1e-4, atol=1e-5)
     np.testing.assert_array_equal(seen["lambda"].numpy(),
                                   stored.get(("next", "agents", "lambda")).numpy()[index])
-    assert np.abs(raw - trainer.buffer[:].get(("next", "agents", "reward")).numpy()).max() == 0.0
+    kept = trainer.buffer.storage[: len(trainer.buffer)].get(("next", "agents", "reward")).numpy()
+    assert np.abs(raw - kept).max() == 0.0  # the storage keeps raw rewards

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 from test_app import TINY, compose_cfg
 
-from torchrl_damac.train.app import resumed_config, run, to_run_config
+from torchrl_damac.train.app import run, to_run_config
+from torchrl_damac.train.resume import resumed_config
 
 pytestmark = pytest.mark.slow  # each case launches the app in a subprocess (31-47 s each)
 
@@ -112,3 +113,10 @@ def test_a_resume_may_restate_what_defines_the_run(finished_runs):
     assert (cfg.seed, cfg.algo.beta, cfg.train.episodes) == (0, 1.0, 16)
     with pytest.raises(ValueError, match=r"^config seed=3 is not allowed on resume: the run has 0$"):
         resumed_config(str(finished_runs / "damac"), ["seed=3"])
+
+
+def test_shared_networks_with_seeds_side_by_side_name_both_keys():
+    expected = (r"config algo.share_params=True is not allowed: with train.num_seeds=2: "
+                r".*algo.share_params=false or train.num_seeds=1")
+    with pytest.raises(ValueError, match=expected):
+        to_run_config(compose_cfg(["algo.share_params=true", "train.num_seeds=2"]))

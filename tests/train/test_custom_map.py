@@ -1,4 +1,5 @@
-"""`env=custom env.map_file=PATH`: training on a map file of your own from the app, and its errors.
+"""`env.map_file=PATH` (or `env=custom env.map_file=PATH`): training on a map file of your own from the app,
+and its errors.
 
 The example map's header sets its agents, episode length and routes, so one key names the map; the
 command line of before (env.routes, env.n_agents, env.max_steps given) still works and overrides it."""
@@ -143,8 +144,26 @@ def test_unreachable_goal_and_unknown_character(tmp_path):
         to_run_config(compose_cfg(["env=custom", f"env.map_file={odd}"]))
 
 
-def test_map_file_only_with_custom():
-    message = ("config env.map_file='x.txt' is not allowed: only read with env=custom (env.name=bottleneck "
-               "is the package's map): damac-train env=custom env.map_file=x.txt")
+def test_a_map_file_alone_means_env_custom():
+    """``damac-train env.map_file=PATH`` is ``env=custom env.map_file=PATH``; a choice of map, a resume (which
+    keeps its run's env) or no map file leaves the command line as it is."""
+    from torchrl_damac.train.overrides import with_map_file_env
+
+    assert with_map_file_env(["seed=1", f"env.map_file={EXAMPLE}"]) == [
+        "env=custom", "seed=1", f"env.map_file={EXAMPLE}"]
+    assert with_map_file_env(["-m", "env.map_file=a.txt,b.txt", "resume=auto"]) == [
+        "-m", "env=custom", "env.map_file=a.txt,b.txt", "resume=auto"]
+    for kept in (["env=custom", "env.map_file=a.txt"], ["env.name=custom", "env.map_file=a.txt"],
+                 ["env=open_room", "env.map_file=a.txt"], ["resume=runs/a", "env.map_file=a.txt"],
+                 ["seed=1"]):
+        assert with_map_file_env(kept) == kept
+    one = to_run_config(compose_cfg(with_map_file_env([f"env.map_file={EXAMPLE}"])))
+    assert one == to_run_config(compose_cfg(ONE_KEY)) and one.env.name == "custom"
+
+
+def test_a_map_file_and_a_map_of_the_package_is_refused():
+    message = ("config env.map_file='x.txt' is not allowed: only read with env.name=custom, and "
+               "env.name=open_room is a map of the package; give one map: env=open_room or "
+               "env.map_file=x.txt (alone)")
     with pytest.raises(ValueError, match=f"^{re.escape(message)}$"):
-        to_run_config(compose_cfg(["env.map_file=x.txt"]))
+        to_run_config(compose_cfg(["env=open_room", "env.map_file=x.txt"]))

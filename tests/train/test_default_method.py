@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from torchrl_damac.train.app import DEFAULT_METHOD, with_default_method
+from torchrl_damac.train.overrides import DEFAULT_METHOD, with_default_method
 
 
 def test_no_choice_runs_the_quick_start_and_says_how_to_get_the_paper():

@@ -1,14 +1,20 @@
-"""A new map is one file: trained from the app by ``env=custom env.map_file=PATH`` (a file anywhere) or by
-``env.name=STEM`` (a file in the package's maps folder), with no code and no config file."""
+"""A new map is one file: trained from the app by ``env.map_file=PATH`` (a file anywhere) or by
+``env=STEM`` / ``env.name=STEM`` (a file in the package's maps folder), with no code and no config file."""
 from __future__ import annotations
 
+import dataclasses
+import sys
+from importlib import resources
+
 import pytest
+import yaml
 from test_app import compose_cfg, read_rows
 
 import torchrl_damac.scenario as scenario_module
 from torchrl_damac.scenario import SCENARIOS
-from torchrl_damac.train.app import run, to_run_config
+from torchrl_damac.train.app import main, run, to_run_config
 from torchrl_damac.train.builders import build_scenario
+from torchrl_damac.train.overrides import check_overrides, group_options
 
 #: a map with its settings in its header: what a new map is
 CORRIDOR = """\
@@ -29,8 +35,14 @@ SMALLEST = ["algo=damac", "train.episodes=2", "env.num_envs=2", "train.eval_ever
             "train.progress=false", "logger=none"]
 
 
-def _trains(cfg, run_dir):
-    run(cfg, run_dir)
+def _app(monkeypatch, run_dir, *overrides):
+    """``damac-train *overrides`` in this process (so that it sees a maps folder the test patched)."""
+    monkeypatch.setattr(sys, "argv", ["damac-train", *overrides, f"hydra.run.dir={run_dir}"])
+    main()
+    return yaml.safe_load((run_dir / "config.yaml").read_text())
+
+
+def _trained(run_dir):
     rows = read_rows(run_dir / "train.csv")
     assert [r["episode"] for r in rows] == ["1", "2"]
     assert all(0.5 <= float(r["lambda"]) <= 1 for r in rows)  # lambda from the map's A* field
@@ -39,13 +51,16 @@ def _trains(cfg, run_dir):
 
 
 @pytest.mark.slow  # trains through the app (two episodes)
-def test_a_map_file_anywhere_trains_with_one_key(tmp_path):
+def test_a_map_file_anywhere_trains_with_one_key(tmp_path, monkeypatch):
     path = tmp_path / "corridor.txt"
     path.write_text(CORRIDOR)
-    cfg = to_run_config(compose_cfg(["env=custom", f"env.map_file={path}", *SMALLEST]))
+    saved = _app(monkeypatch, tmp_path / "run", f"env.map_file={path}", *SMALLEST)  # env=custom implied
+    assert (saved["env"]["name"], saved["env"]["map_file"]) == ("custom", str(path))
+    _trained(tmp_path / "run")
+    cfg = to_run_config(compose_cfg(["env=custom", f"env.map_file={path}", *SMALLEST]))  # the same config
+    assert dataclasses.asdict(cfg.env) == saved["env"]
     scenario = build_scenario(cfg)
     assert (scenario.name, scenario.n_agents, scenario.max_steps) == ("corridor", 1, 10)
-    _trains(cfg, tmp_path / "run")
 
 
 @pytest.fixture
@@ -60,11 +75,33 @@ def maps_folder(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow  # trains through the app (two episodes)
-def test_a_map_file_added_to_the_maps_folder_trains_by_its_name(tmp_path, maps_folder):
+def test_a_map_file_added_to_the_maps_folder_trains_by_its_name(tmp_path, maps_folder, monkeypatch):
+    """The issue's test: one file in the maps folder, and ``damac-train env=<its stem>`` trains on it."""
     (maps_folder / "corridor.txt").write_text(CORRIDOR)
-    cfg = to_run_config(compose_cfg(["env.name=corridor", *SMALLEST]))
+    saved = _app(monkeypatch, tmp_path / "run", "env=corridor", *SMALLEST)
+    assert saved["env"]["name"] == "corridor"
+    _trained(tmp_path / "run")
+    cfg = to_run_config(compose_cfg(["env.name=corridor", *SMALLEST]))  # the key form: the same config
     assert cfg.env.name == "corridor" and build_scenario(cfg).max_steps == 10
-    _trains(cfg, tmp_path / "run")
+    run(cfg, tmp_path / "by_name")
+    _trained(tmp_path / "by_name")
+
+
+def test_the_env_group_is_the_maps_folder(maps_folder):
+    """``env=`` offers every map of the folder and ``custom``, from no config file but custom.yaml; another
+    name is refused in one line that names them."""
+    (maps_folder / "corridor.txt").write_text(CORRIDOR)
+    assert [f.name for f in resources.files("torchrl_damac.conf").joinpath("env").iterdir()
+            if f.name.endswith(".yaml")] == ["custom.yaml"]
+    assert {"bottleneck", "corridor", "crossing_corridor", "custom", "open_room"} <= set(group_options("env"))
+    check_overrides(["env=corridor"])
+    check_overrides(["-m", "env=corridor,open_room"])
+    with pytest.raises(ValueError) as err:
+        check_overrides(["env=maze"])
+    message = str(err.value)
+    assert message.startswith("env=maze is not allowed: known env configs are ['bottleneck', 'corridor', "
+                              "'crossing_corridor', 'custom', 'open_room'") and "\n" not in message
+    assert message.endswith("or a map file of your own: env.map_file=PATH")
 
 
 def test_header_settings_and_their_overrides_from_the_app(tmp_path, maps_folder):
@@ -78,7 +115,7 @@ def test_header_settings_and_their_overrides_from_the_app(tmp_path, maps_folder)
 
 
 def test_the_shipped_maps_by_group_and_by_name():
-    """``env=bottleneck`` (conf/env/bottleneck.yaml sets the name) and ``env.name=bottleneck`` are one config,
+    """``env=bottleneck`` (the entry register_configs stores) and ``env.name=bottleneck`` are one config,
     its cell side recorded as before map files had headers (a sweep's resume=auto compares saved configs)."""
     for name, (n_agents, max_steps) in {"bottleneck": (3, 200), "crossing_corridor": (6, 400),
                                         "open_room": (1, 25)}.items():

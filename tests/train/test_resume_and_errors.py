@@ -12,7 +12,8 @@ import pytest
 from test_app import TINY, compose_cfg, read_rows
 
 from torchrl_damac.train import Trainer
-from torchrl_damac.train.app import resumed_config, run, to_run_config
+from torchrl_damac.train.app import run, to_run_config
+from torchrl_damac.train.resume import resumed_config
 
 QUIET = ["train.progress=false", "train.eval_every=4", "train.checkpoint_every=4"]
 
@@ -91,6 +92,24 @@ def test_resume_errors_name_the_problem(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "is finished (4 episodes, train.episodes=4)" in err and "train.episodes=8" in err
     assert read_rows(finished / "train.csv") == rows
+
+
+#: a run committed before the maps' conf/env/<name>.yaml files gave way to entries of the maps folder
+COMMITTED = (Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "reproduction" / "runs" / "main"
+             / "bottleneck" / "damac_beta1.0" / "seed0")
+
+
+def test_a_run_directory_of_before_the_map_entries_still_resumes(tmp_path):
+    """Its ``config.yaml`` (``env: name: bottleneck``) loads as the config ``env=bottleneck`` composes today,
+    and a resume of it, finished, says so."""
+    from torchrl_damac.train.resume import resume_status
+
+    for name in ("config.yaml", "finished.json"):
+        shutil.copy(COMMITTED / name, tmp_path / name)
+    cfg = resumed_config(str(tmp_path))
+    assert cfg.env == to_run_config(compose_cfg(["env=bottleneck", "algo=damac", "experiment=paper"])).env
+    assert resume_status(cfg).startswith(f"the run at {tmp_path} is finished")
+    assert resumed_config(str(tmp_path), ["train.episodes=20000"]).train.episodes == 20000  # to extend it
 
 
 def _app(tmp_path, *overrides):

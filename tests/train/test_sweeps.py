@@ -8,7 +8,8 @@ import sys
 import pytest
 from hydra import compose, initialize_config_module
 
-from torchrl_damac.train.app import check_overrides, method_algorithm, to_run_config
+from torchrl_damac.train.app import to_run_config
+from torchrl_damac.train.overrides import check_overrides, method_algorithm
 from torchrl_damac.train.config import register_configs
 
 TINY = ["env.num_envs=2", "env.max_steps=20", "train.eval_every=2", "train.eval_episodes=2",

@@ -1,11 +1,12 @@
 """Typed configuration of a training run, validated before anything is built.
 
-The dataclasses mirror ``conf/``: ``conf/env/*.yaml`` fills :class:`EnvConfig`, ``conf/algo/<name>.yaml``
-the algorithm's own config (a subclass of :class:`~torchrl_damac.algorithms.AlgoConfig`, in
-``torchrl_damac/algorithms/<name>.py``), ``conf/logger/*.yaml`` :class:`LoggerConfig` and
-``conf/experiment/*.yaml`` the :class:`TrainConfig` (under ``train``). They are registered with
-Hydra's ConfigStore as schemas, so a
-key that does not exist is an error at composition; :meth:`RunConfig.validate` then checks values.
+The dataclasses mirror ``conf/``: :class:`EnvConfig` is the ``env`` group (an entry per map file of
+``torchrl_damac/envs/maps/``, which :func:`register_configs` stores, and ``conf/env/custom.yaml``),
+``conf/algo/<name>.yaml`` fills the algorithm's own config (a subclass of
+:class:`~torchrl_damac.algorithms.AlgoConfig`, in ``torchrl_damac/algorithms/<name>.py``),
+``conf/logger/*.yaml`` :class:`LoggerConfig` and ``conf/experiment/*.yaml`` the :class:`TrainConfig` (under
+``train``). They are registered with Hydra's ConfigStore as schemas, so a key that does not exist, or a
+value of the wrong type, is an error at composition; :meth:`RunConfig.validate` then checks values.
 Everything below ``train/`` takes these dataclasses, so a run can be configured without Hydra::
 
     cfg = RunConfig(env=EnvConfig(name="bottleneck"), train=TrainConfig(episodes=16))
@@ -119,8 +120,8 @@ class RunConfig:
             bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), or "
                 f"{CUSTOM} with env.map_file=PATH (a map file of your own)")
         if e.name != CUSTOM and e.map_file is not None:
-            bad("env.map_file", e.map_file, f"only read with env={CUSTOM} (env.name={e.name} is the "
-                f"package's map): damac-train env={CUSTOM} env.map_file={e.map_file}")
+            bad("env.map_file", e.map_file, f"only read with env.name={CUSTOM}, and env.name={e.name} is a "
+                f"map of the package; give one map: env={e.name} or env.map_file={e.map_file} (alone)")
         if e.agent_radius is not None and not e.agent_radius > 0:
             bad("env.agent_radius", e.agent_radius, "must be > 0 or null")
         if e.num_envs < 1:
@@ -150,9 +151,15 @@ class RunConfig:
         for key in ("steps_per_update", "updates_per_cycle", "eval_episodes", "threads", "num_seeds"):
             if getattr(t, key) < 1:
                 bad(f"train.{key}", getattr(t, key), "must be >= 1")
-        refusal = ALGORITHMS[a.name].replicas_refusal(t.num_seeds)
+        refusal = ALGORITHMS[a.name].replicas_refusal(t.num_seeds)  # the algorithm's rule, in config keys
         if refusal:
-            bad("train.num_seeds", t.num_seeds, refusal)
+            supported = [name for name, c in ALGORITHMS.items() if c.supports_replicas]
+            bad("train.num_seeds", t.num_seeds, f"seeds side by side are supported for algo.name in "
+                f"{supported}, not {a.name!r} ({refusal}): run one process per seed (train.num_seeds=1)")
+        if t.num_seeds > 1 and getattr(a, "share_params", False):
+            bad("algo.share_params", True, f"with train.num_seeds={t.num_seeds}: seeds side by side need "
+                "per-agent networks (one network for all agents has no rows to hold each seed's copy); set "
+                "algo.share_params=false or train.num_seeds=1")
         if t.steps_per_batch is not None and t.steps_per_batch < 1:
             bad("train.steps_per_batch", t.steps_per_batch, "must be >= 1 or null")
         if t.figures not in FIGURES:
@@ -232,13 +239,18 @@ def run_schema(algo_name: str = "damac"):
 
 
 def register_configs() -> None:
-    """Store the schemas in Hydra's ConfigStore (called by the app before composing)."""
+    """Store the schemas in Hydra's ConfigStore, and an ``env`` entry per map of the maps folder
+    (``env=<stem>``, read from the folder at each call: a new map is one file); the app calls it before
+    composing."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
     # the group default merges any algorithm config over the base class (its fields are those of algo.name)
     cs.store(name="run_schema", node=RunConfig(algo=AlgoConfig()))
     cs.store(group="env", name="env_schema", node=EnvConfig)
+    for name in SCENARIOS:  # env=<stem>: every map of the maps folder, with no config file of its own
+        if name != CUSTOM:
+            cs.store(group="env", name=name, node=EnvConfig(name=name))
     for name, cls in ALGORITHMS.items():
         cs.store(group="algo", name=f"{name}_schema", node=cls.config_class)
     cs.store(group="logger", name="logger_schema", node=LoggerConfig)
