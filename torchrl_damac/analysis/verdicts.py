@@ -156,15 +156,22 @@ def _same_variant(damac: str, other: str) -> bool:
 
 
 def decide(schedules: Mapping[str, Sequence[Run]], metrics: Sequence[Metric] = METRICS, reps: int = 2000,
-           headline_seeds: int = 10) -> list[ClaimResult]:
-    """Every claim of :func:`paper_claims` on every scenario of every schedule, on every metric.
+           headline_seeds: int = 10,
+           claims: Callable[[Iterable[str]], list[Claim]] | None = None) -> list[ClaimResult]:
+    """Every claim of :func:`paper_claims` (or of ``claims``) on every scenario of every schedule, on every
+    metric.
 
     Args:
         schedules: ``{schedule name: runs}`` (e.g. ``{"paper preset": ..., "tuned": ...}``).
         metrics: the per-seed scores; ``reps``: bootstrap resamples; ``headline_seeds``: seeds per cell
             for beta = 1 over beta = 0.
+        claims: the cells' labels on one scenario and schedule -> the claims to test among them; None:
+            the paper's (:func:`paper_claims`).
     """
     from .aggregate import compare, verdict
+
+    if claims is None:
+        claims = lambda methods: paper_claims(methods, headline_seeds)  # noqa: E731
 
     results = []
     for schedule, runs in schedules.items():
@@ -173,7 +180,7 @@ def decide(schedules: Mapping[str, Sequence[Run]], metrics: Sequence[Metric] = M
             by_cell.setdefault((run.scenario, run.method), []).append(run)
         for scenario in sorted({s for s, _ in by_cell}):
             cells = {m: sorted(rs, key=lambda r: r.seed) for (s, m), rs in by_cell.items() if s == scenario}
-            for claim in paper_claims(cells, headline_seeds):
+            for claim in claims(cells):
                 x_runs, y_runs = tuple(cells[claim.x]), tuple(cells[claim.y])
                 for metric in metrics:
                     c = compare([metric.score(r) for r in x_runs], [metric.score(r) for r in y_runs],
