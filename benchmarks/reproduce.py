@@ -46,7 +46,7 @@ import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-#: the methods of the tables, as ``conf/method/`` names them; DAMAC's two variants also run every beta
+#: the methods of the tables, as ``method=`` names them; DAMAC's two variants also run every beta
 DAMAC_METHODS = ("damac", "damac_ent")
 BASELINES = ("maac", "coma", "maddpg", "mappo")
 #: the tables' row order
@@ -75,7 +75,7 @@ class Scale:
         long_episodes: Table II's training episodes.
         baseline_betas: the baselines' betas (0: the bare baseline; 1: its "+ lambda" row).
         seeds_by_method: ``{(scenario, method): seeds}``, where a method runs other seeds than its scenario's.
-        methods: the ``conf/method`` names the scale runs (None: all).
+        methods: the ``method=`` names the scale runs (None: all).
         tuned: overrides of a second schedule for :data:`TUNED_METHODS` (``runs/tuned``), or None.
         long_table: whether Table II (Crossing Corridor with longer episodes) runs.
     """
@@ -155,7 +155,7 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None,
            side_by_side: bool = False) -> list[list[str]]:
     """The multirun override lists of a scale: per scenario, DAMAC's variants over every beta and the
     baselines over ``scale.baseline_betas``; then Table II; then, with ``scale.tuned``, the off-policy
-    methods again under the tuned schedule (``runs/tuned``). ``methods`` keeps only those ``conf/method``
+    methods again under the tuned schedule (``runs/tuned``). ``methods`` keeps only those ``method=``
     names (within the scale's own). ``side_by_side``: the runs of every method whose algorithm has replicas
     train their seeds in one process each (``train.num_seeds``; the seeds must be consecutive), in the same
     run directories as one process per seed would write; the others stay one process per seed."""
@@ -372,7 +372,7 @@ def main(argv=None) -> None:
                         help="parallel runs (joblib, ray_local)")
     parser.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
     parser.add_argument("--methods", nargs="+", choices=DAMAC_METHODS + BASELINES, default=None,
-                        help="only these conf/method names (default: all)")
+                        help="only these method= names (default: all)")
     parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the scale's seeds")
     parser.add_argument("--episodes", type=int, default=None,
                         help="replace the scale's episodes (every table)")

@@ -17,7 +17,8 @@ builds the TorchRL logger and the plain Python :class:`Trainer`. Examples::
     damac-train -m method=damac,maac env=bottleneck,crossing_corridor seed=0,1 resume=auto \
         hydra.sweep.dir=sweeps/main     # a restartable sweep: finished runs are skipped, others resume
 
-``method=`` picks a row of the paper's tables (an algorithm and its settings, ``conf/method/``);
+``method=`` picks a row of the paper's tables (an algorithm at its defaults, or the settings of
+``conf/method/``);
 ``resume=auto`` continues the run in the run's own directory when it holds a checkpoint (and skips it
 when it is finished), so that the same sweep command can be run again after an interruption.
 """

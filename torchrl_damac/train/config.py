@@ -239,9 +239,9 @@ def run_schema(algo_name: str = "damac"):
 
 
 def register_configs() -> None:
-    """Store the schemas in Hydra's ConfigStore, and an ``env`` entry per map of the maps folder
-    (``env=<stem>``, read from the folder at each call: a new map is one file); the app calls it before
-    composing."""
+    """Store the schemas in Hydra's ConfigStore, an ``env`` entry per map of the maps folder
+    (``env=<stem>``, read from the folder at each call: a new map is one file) and a ``method`` entry per
+    algorithm (``method=maac``: the algorithm at its defaults); the app calls it before composing."""
     from hydra.core.config_store import ConfigStore
 
     cs = ConfigStore.instance()
@@ -253,6 +253,9 @@ def register_configs() -> None:
             cs.store(group="env", name=name, node=EnvConfig(name=name))
     for name, cls in ALGORITHMS.items():
         cs.store(group="algo", name=f"{name}_schema", node=cls.config_class)
+        # method=<algorithm>: the algorithm at its own defaults (conf/algo/<name>.yaml), the tables' bare
+        # rows; conf/method/ holds only the methods that change a setting (damac_ent, damac_quick)
+        cs.store(group="method", name=name, node={"defaults": [{"override /algo": name}]}, package="_global_")
     cs.store(group="logger", name="logger_schema", node=LoggerConfig)
 
 

@@ -58,8 +58,8 @@ def group_options(group: str) -> list:
 
 
 def method_algorithm(method: str):
-    """The algorithm ``method=<method>`` trains (``conf/method/<method>.yaml`` selects it), read from the
-    config Hydra composes; ``None`` if there is no such method."""
+    """The algorithm ``method=<method>`` trains (``conf/method/<method>.yaml``, or the algorithm of that
+    name), read from the config Hydra composes; ``None`` if there is no such method."""
     from hydra import compose
 
     if method not in group_options("method"):
