@@ -130,3 +130,19 @@ def test_damac_eval_refuses_bad_input_with_one_line(damac_run, tmp_path, args, m
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(message.format(tmp=tmp_path)), result.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_the_commands_run_on_a_trained_run(damac_run, tmp_path):
+    """damac-eval and damac-compare as a user runs them (their modules' entry points, in a fresh process)."""
+    evaluated = subprocess.run([sys.executable, "-m", "torchrl_damac.train.evaluate", str(damac_run),
+                                "--episodes", "2", "--no-video", "--out", str(tmp_path / "ev")],
+                               capture_output=True, text=True)
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert evaluated.stdout.startswith(f"damac-eval: greedy policy of {damac_run}")
+    assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["episodes"] == 2
+    compared = subprocess.run([sys.executable, "-m", "torchrl_damac.analysis.compare", str(damac_run),
+                               "--out", str(tmp_path / "cmp"), "--reps", "50"],
+                              capture_output=True, text=True)
+    assert compared.returncode == 0, compared.stderr
+    assert compared.stdout.startswith("damac-compare: 1 runs in 1 groups (one group)")
+    assert (tmp_path / "cmp" / "comparison.md").read_text().count("| all runs |") == 1
