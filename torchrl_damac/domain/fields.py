@@ -57,6 +57,7 @@ from scipy.sparse import csgraph
 
 from ..scenario import RewardWeights, Scenario
 from .grid import OccupancyGrid, ResolutionError, rasterise
+from .walls import WallMap
 
 __all__ = [
     "GridIndex", "LambdaField", "SolverFn", "check_routes", "clear_field_cache", "grid_graph",
@@ -308,7 +309,7 @@ def _fitting_resolution(scenario: Scenario, grid: OccupancyGrid, limit: int) -> 
     return None
 
 
-def _solve(layout: Scenario, resolution, connectivity: int, solver: Solver, max_table_entries: int,
+def _solve(layout: Scenario | WallMap, resolution, connectivity: int, solver: Solver, max_table_entries: int,
            floor: float):
     """``(grid, cost, lambda_table, C_max)`` of a layout; the work :class:`LambdaField` caches."""
     grid = rasterise(layout, resolution)
@@ -325,7 +326,8 @@ def _solve(layout: Scenario, resolution, connectivity: int, solver: Solver, max_
             "computed)",
             f"{table} the {max_table_entries:.3g} allowed; {fits}")
     cost = solve_all_pairs(grid, solver, connectivity, max_table_entries)
-    check_routes(layout, grid, cost, connectivity)
+    if isinstance(layout, Scenario):  # a WallMap has no routes to check
+        check_routes(layout, grid, cost, connectivity)
     lam, c_max = normalise_costs(cost, floor)
     cost.setflags(write=False)  # shared by every LambdaField of the layout (the cache below)
     return grid, cost, lam.astype(np.float32), c_max
@@ -341,11 +343,12 @@ def clear_field_cache() -> None:
     _cached_solve.cache_clear()
 
 
-def _solved(scenario: Scenario, resolution, connectivity: int, solver: Solver, max_table_entries: int,
-            floor: float):
+def _solved(scenario: Scenario | WallMap, resolution, connectivity: int, solver: Solver,
+            max_table_entries: int, floor: float):
     """:func:`_solve`, cached on what the table depends on: the scenario with its agent count, episode
     length and reward weights left out (they change no cost), and the lambda options."""
-    layout = dataclasses.replace(scenario, n_agents=1, max_steps=1, reward=RewardWeights(), goal_radius=0.1)
+    layout = scenario if isinstance(scenario, WallMap) else dataclasses.replace(
+        scenario, n_agents=1, max_steps=1, reward=RewardWeights(), goal_radius=0.1)
     key = (layout, resolution, connectivity, solver, max_table_entries, floor)
     try:
         hash(key)
@@ -360,7 +363,9 @@ class LambdaField:
     grid, ``cost`` (read-only) and ``lambda_table`` (the last 4 are kept; :func:`clear_field_cache`).
 
     Args:
-        scenario: the layout.
+        scenario: the layout: a :class:`~torchrl_damac.envs.Scenario` (rasterised as its
+            :class:`~torchrl_damac.domain.walls.WallMap`, its routes checked) or a ``WallMap`` (any
+            environment's walls; no routes to check).
         resolution: cell side in world units; ``None``: ``scenario.cell_size``.
         connectivity: 8 (default; diagonals of cost ``sqrt(2) h``, no corner cutting) or 4.
         solver: ``"dijkstra"``, ``"bfs"`` or a callable (module docstring).
@@ -380,7 +385,7 @@ class LambdaField:
 
     def __init__(
         self,
-        scenario: Scenario,
+        scenario: Scenario | WallMap,
         resolution: float | None = None,
         connectivity: int = 8,
         solver: Solver = "dijkstra",

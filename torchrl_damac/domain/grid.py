@@ -34,6 +34,15 @@ Positions in a blocked cell (a centre resting exactly on an inflated wall's face
 from outside ``F``) are mapped to the nearest free cell by Euclidean distance between cell centres
 (:attr:`OccupancyGrid.nearest_free`, from :func:`scipy.ndimage.distance_transform_edt`), so every
 position has a cell and lambda stays defined.
+
+Any environment: :func:`rasterise` takes a :class:`~torchrl_damac.domain.walls.WallMap` (bounds, boxes,
+segments of any direction, agent radius) as well as a scenario; a scenario is rasterised as its wall map
+(:meth:`WallMap.from_scenario <torchrl_damac.domain.walls.WallMap.from_scenario>`), by the code above.
+A map with segments (of any direction) gets the same rule computed by :mod:`~torchrl_damac.domain.rotated`,
+which also handles slanted edges and leaves out pieces of free space thinner than a millionth of a cell
+(rounding error where an inflated face falls on a cell edge), and a resolution no coarser than
+:meth:`WallMap.max_cell_size <torchrl_damac.domain.walls.WallMap.max_cell_size>`; a map of boxes only
+(every scenario) keeps the code above, bit for bit.
 """
 from __future__ import annotations
 
@@ -45,6 +54,8 @@ import numpy as np
 from scipy import ndimage
 
 from ..scenario import Box, Scenario
+from .rotated import rasterise_rotated
+from .walls import WallMap, as_wall_map
 
 __all__ = ["OccupancyGrid", "ResolutionError", "rasterise"]
 
@@ -156,9 +167,10 @@ def _check_resolution(resolution, scenario: Scenario) -> float:
     return h
 
 
-def free_space(scenario: Scenario, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def free_space(scenario: Scenario | WallMap, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Whether points ``(x, y)`` (broadcast) may hold an agent centre: inside the bounds shrunk by the
-    agent radius (closed) and not strictly inside any wall inflated by it."""
+    agent radius (closed) and not strictly inside any wall inflated by it (the axis-aligned walls,
+    ``wall_boxes``, only)."""
     r = float(scenario.agent_radius)
     x0, y0, x1, y1 = scenario.bounds
     x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
@@ -168,11 +180,28 @@ def free_space(scenario: Scenario, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return ok
 
 
-def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyGrid:
+def _check_segments_fit(wall_map: WallMap, h: float) -> None:
+    """Refuse a cell side at which a segment could be split by one cell (:mod:`.rotated`)."""
+    limits = wall_map.segment_cell_limits
+    if not limits or h <= min(limits) * (1 + 1e-9):
+        return
+    k = int(np.argmin(limits))
+    seg, r, fit = wall_map.segments[k], wall_map.agent_radius, limits[k]
+    allowed = (f"must be <= {fit:.6g} for map {wall_map.name!r}: its segment {k} must be, inflated by the "
+               "agent radius, at least as thick as a cell is wide across it")
+    raise ResolutionError(
+        f"resolution {h:g} is too coarse for segment {k} of map {wall_map.name!r} ({seg}): inflated by the "
+        f"agent radius {r:g} it is {min(seg.length, seg.thickness) + 2 * r:.6g} thick, less than a cell is "
+        f"wide across it ({h:g} x (|cos| + |sin|) of its rotation), so one cell could join the free space "
+        f"on its two sides; use a resolution (cell_size) <= {fit:.6g}", allowed)
+
+
+def rasterise(scenario: Scenario | WallMap, resolution: float | None = None) -> OccupancyGrid:
     """Discretise ``scenario`` into an occupancy grid of cell side ``resolution``.
 
     Args:
-        scenario: the layout (bounds, walls, agent radius).
+        scenario: the layout (bounds, walls, agent radius): a scenario or a
+            :class:`~torchrl_damac.domain.walls.WallMap`.
         resolution: cell side in world units; ``None`` uses ``scenario.cell_size`` (the map's own cell).
 
     Returns:
@@ -180,8 +209,10 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
 
     Raises:
         TypeError, ValueError: a resolution that is not a number, is ``<= 0``, or leaves fewer than
-        2 cells along an axis (coarser than the map).
+        2 cells along an axis (coarser than the map), or, for a map with segments, is coarser than
+        ``WallMap.max_cell_size()``.
     """
+    scenario = as_wall_map(scenario)
     h = _check_resolution(resolution, scenario)
     x0, y0, x1, y1 = scenario.bounds
     width, height = x1 - x0, y1 - y0
@@ -196,6 +227,7 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
             f"it gives {nx} x {ny} cells; a grid needs at least 2 cells along each axis, so the resolution "
             f"must be <= {min(width, height) / 2:g}", allowed
         )
+    _check_segments_fit(scenario, h)
     r = float(scenario.agent_radius)
     walls = np.asarray(scenario.wall_boxes, dtype=np.float64).reshape(-1, 4)
     edges_x, edges_y = x0 + np.arange(nx + 1) * h, y0 + np.arange(ny + 1) * h
@@ -224,6 +256,8 @@ def rasterise(scenario: Scenario, resolution: float | None = None) -> OccupancyG
     joined_y = np.zeros((nx, ny - 1), dtype=bool)
     np.logical_or.at(joined_y, col_of, side_y.T)
     joined_y = joined_y.T & free[:-1, :] & free[1:, :]
+    if scenario.segments:  # the same rule for walls of any direction, slivers of float error left out
+        free, joined_x, joined_y = rasterise_rotated(scenario, edges_x, edges_y)
     if not free.any():
         raise ValueError(
             f"scenario {scenario.name!r} has no free space: walls inflated by the agent radius {r} "
