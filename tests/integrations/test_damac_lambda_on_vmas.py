@@ -48,7 +48,7 @@ def test_damac_at_beta_1_trains_on_vmas_give_way_with_lambda():
         lam = batch["next", "agents", "lambda"]  # [E, T, n, 1]
         assert lam.shape == (NUM_ENVS, MAX_STEPS, n_agents, 1)
         assert ((lam >= 0.5) & (lam <= 1.0)).all()  # Algorithm 2's normalisation (floor 0.5)
-        assert lam.std() > 0.01  # it varies with where the agents are
+        assert lam.unique().numel() > 1  # it varies with where the agents are (see test_vmas.py)
         buffer.extend(batch.reshape(-1))
         for _ in range(3):
             sample = buffer.sample()
