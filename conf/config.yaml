@@ -3,7 +3,7 @@ defaults:
   - run_schema          # typed schema (torchrl_damac.train.config.RunConfig): unknown keys are errors
   - env: bottleneck     # a map of torchrl_damac/envs/maps/ by its stem (bottleneck | crossing_corridor | open_room | ...) | custom (env.map_file: your ASCII map)
   - algo: damac         # damac | maac | coma | maddpg | mappo
-  - logger: csv         # csv | wandb | none
+  - logger: csv         # csv | wandb | tensorboard | mlflow | none (tensorboard, mlflow: optional extras)
   - experiment: quick   # quick (minutes on two cores) | paper (section V-A)
   - method: null        # optional: a row of the paper's tables (damac | damac_ent | maac | coma | maddpg | mappo), sets algo
   - _self_

@@ -1,17 +1,79 @@
-"""Checkpoint files: written atomically, read with an error that says what was expected."""
+"""Checkpoint files: written atomically, read with an error that says what was expected.
+
+A run directory holds ``checkpoint.pt``, the latest state (with the replay buffer where
+``train.checkpoint_buffer`` keeps it), and, as ``train.keep_checkpoints`` / ``train.keep_best`` ask, the
+*snapshots* of :data:`SNAPSHOT_DIR`: ``episode_<N:07d>.pt`` at each checkpoint and ``best.pt`` (its episode
+and return in ``best.json``, its actor alone in ``best_policy.pt``), each the same state without the replay
+buffer.
+"""
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-__all__ = ["CHECKPOINT_KEYS", "FINISHED_MARKER", "buffer_state", "inspect_checkpoint", "read_checkpoint",
-           "restore_buffer", "write_checkpoint"]
+__all__ = ["BEST_INFO", "BEST_POLICY", "BEST_SNAPSHOT", "CHECKPOINT_KEYS", "FINISHED_MARKER", "SNAPSHOT_DIR",
+           "buffer_state", "drop_snapshots_after", "inspect_checkpoint", "is_snapshot", "prune_snapshots",
+           "read_checkpoint", "restore_buffer", "run_dir_of", "snapshot_path", "write_checkpoint"]
 
 #: written into a run directory when a run has trained all its episodes: ``{"episodes", "env_steps",
 #: "updates", "provenance"}``; with it, ``resume=auto`` skips the run even if its checkpoint.pt was not kept
 FINISHED_MARKER = "finished.json"
 #: what every checkpoint of the Trainer holds (``Trainer.save_checkpoint``)
 CHECKPOINT_KEYS = ("config", "counters", "loss", "optimisers", "env", "torch_rng")
+#: the folder of a run directory holding its snapshots
+SNAPSHOT_DIR = "checkpoints"
+#: the snapshot of the best greedy evaluation (``train.keep_best``), its ``{"episode", "return"}`` and its
+#: actor alone (a ``policy.pt``: ``load_policy`` and ``damac-eval`` read it)
+BEST_SNAPSHOT, BEST_INFO, BEST_POLICY = "best.pt", "best.json", "best_policy.pt"
+
+
+def snapshot_path(run_dir, episode: int) -> Path:
+    """``<run_dir>/checkpoints/episode_<N:07d>.pt``: the snapshot after ``episode`` episodes."""
+    return Path(run_dir) / SNAPSHOT_DIR / f"episode_{episode:07d}.pt"
+
+
+def is_snapshot(path) -> bool:
+    """Whether ``path`` is a snapshot file (``<run>/checkpoints/*.pt``), not a run's ``checkpoint.pt``."""
+    path = Path(path)
+    return path.suffix == ".pt" and path.parent.name == SNAPSHOT_DIR and not path.is_dir()
+
+
+def run_dir_of(resume) -> Path:
+    """The run directory a ``resume=`` path belongs to: the directory itself, the one holding its
+    ``checkpoint.pt``, or the one whose ``checkpoints/`` holds the snapshot."""
+    path = Path(resume)
+    if path.is_dir():
+        return path
+    return path.parent.parent if is_snapshot(path) else path.parent
+
+
+def _snapshot_episode(path: Path) -> int:
+    return int(path.stem.split("_")[1])
+
+
+def prune_snapshots(run_dir, keep: int) -> None:
+    """Keep the last ``keep`` ``episode_*.pt`` snapshots of ``run_dir`` (all for ``keep=-1``)."""
+    if keep < 0:
+        return
+    files = sorted((Path(run_dir) / SNAPSHOT_DIR).glob("episode_*.pt"), key=_snapshot_episode)
+    for path in files[: max(len(files) - keep, 0)]:
+        path.unlink(missing_ok=True)
+
+
+def drop_snapshots_after(run_dir, episode: int) -> None:
+    """A run continued in place from an earlier checkpoint: remove the snapshots (and the best one) taken
+    after ``episode``, as its tables lose the rows after it; the continued run takes them again."""
+    import json
+
+    folder = Path(run_dir) / SNAPSHOT_DIR
+    for path in folder.glob("episode_*.pt"):
+        if _snapshot_episode(path) > episode:
+            path.unlink()
+    info = folder / BEST_INFO
+    if info.exists() and json.loads(info.read_text())["episode"] > episode:
+        (folder / BEST_SNAPSHOT).unlink(missing_ok=True)
+        (folder / BEST_POLICY).unlink(missing_ok=True)
+        info.unlink()
 
 
 def write_checkpoint(state: dict, path: Path) -> Path:

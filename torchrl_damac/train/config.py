@@ -24,11 +24,15 @@ from ..algorithms import ALGORITHMS, AlgoConfig, DamacConfig, config_class
 from ..scenario import MAPS_DIR, SCENARIOS
 
 __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS",
-           "register_configs", "run_schema", "to_run_config"]
+           "LOGGER_EXTRAS", "check_runnable", "register_configs", "run_schema", "to_run_config"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
 #: train.figures: which figures a run writes at its end
 FIGURES = ("all", "rollout", "none")
+#: logger.backend values that need an optional extra: the module they import and the extra that installs it
+LOGGER_EXTRAS = {"tensorboard": ("tensorboard", "tensorboard"), "mlflow": ("mlflow", "mlflow")}
+#: what TorchRL's loggers encode videos with (train.log_video); the CSVLogger saves tensors
+VIDEO_NEEDS = {"tensorboard": "moviepy", "wandb": "moviepy", "mlflow": "torchcodec"}
 
 
 @dataclass
@@ -79,6 +83,21 @@ class TrainConfig:
     eval_seed: int = 12345
     checkpoint_every: int = 500  # episodes between checkpoints (0: only at the end)
     checkpoint_buffer: bool = True  # save the replay buffer with the checkpoint (exact resume)
+    # snapshots kept besides checkpoint.pt (the latest, the only file with the replay buffer): the last k
+    # checkpoints/episode_<N>.pt written at each checkpoint (0: none, -1: all); each resumable, into a new
+    # run directory (off-policy: with an empty replay buffer)
+    keep_checkpoints: int = 0
+    # checkpoints/best.pt (and best.json: its episode and return) whenever a greedy evaluation's mean return
+    # beats every earlier one of the run (the untrained policy's evaluation is not a candidate)
+    keep_best: bool = False
+    # each evaluation's first greedy episode as a video uint8 [1, T, 3, H, W] to the TorchRL logger
+    # (log_video "eval/rollout" at step = episode); off: drawing it made the Quick start's evaluation 3.1x
+    # as long (+3.2 s on one CPU thread), and logger=csv stores 28 MiB per evaluation
+    # (python -m benchmarks.eval_video_cost)
+    log_video: bool = False
+    # Trainer callbacks, dotted paths of classes instantiated without arguments (my_pkg.MyCallback), in order
+    # (torchrl_damac/train/callbacks.py: the hooks and the metrics a callback adds to train.csv / eval.csv)
+    callbacks: List[str] = field(default_factory=list)
     heatmap_episodes: int = 8  # evaluation episodes whose positions make one heatmap
     # figures written at the end: all (reward_curve.png, heatmaps.png, rollout.gif) | rollout (the GIF
     # only: tiny sweeps whose figures are drawn across runs) | none; the CSVs and trajectories are
@@ -95,7 +114,7 @@ class TrainConfig:
 class LoggerConfig:
     """A TorchRL logger besides the always-written metrics CSV files."""
 
-    backend: str = "csv"  # csv | wandb | none
+    backend: str = "csv"  # csv | wandb | tensorboard | mlflow | none (tensorboard, mlflow: optional extras)
     project: str = "torchrl_damac"
     offline: bool = True  # wandb without network
 
@@ -167,8 +186,25 @@ class RunConfig:
         for key in ("eval_every", "checkpoint_every", "heatmap_episodes"):
             if getattr(t, key) < 0:
                 bad(f"train.{key}", getattr(t, key), "must be >= 0")
-        if lg.backend not in ("csv", "wandb", "none"):
-            bad("logger.backend", lg.backend, "csv, wandb or none")
+        if t.keep_checkpoints < -1:
+            bad("train.keep_checkpoints", t.keep_checkpoints, "the number of snapshots to keep: >= 0, or -1 "
+                "for all")
+        if t.keep_checkpoints and not t.checkpoint_every:
+            bad("train.keep_checkpoints", t.keep_checkpoints, "snapshots are taken at each "
+                "train.checkpoint_every, and train.checkpoint_every=0; set it to the episodes between them")
+        if t.keep_best and t.num_seeds > 1:
+            bad("train.keep_best", True, f"with train.num_seeds={t.num_seeds}: each seed's best evaluation "
+                "comes at another episode, and a checkpoint holds all seeds at one episode; use "
+                "train.keep_checkpoints (each snapshot holds every seed), or train.num_seeds=1")
+        for path in t.callbacks:
+            if not isinstance(path, str) or "." not in path.strip(".") or " " in path:
+                bad("train.callbacks", path, "dotted paths of Callback classes, e.g. "
+                    "train.callbacks=[my_pkg.MyCallback]")
+        if lg.backend not in LOGGER_EXTRAS and lg.backend not in ("csv", "wandb", "none"):
+            bad("logger.backend", lg.backend, "csv, wandb, tensorboard, mlflow or none")
+        if t.log_video and lg.backend == "none":
+            bad("train.log_video", True, "the video goes to the TorchRL logger, and logger=none has none; "
+                "choose one (logger=csv, ...) or train.log_video=false")
         try:
             device = torch.device(self.device)
         except RuntimeError as err:
@@ -229,6 +265,36 @@ class RunConfig:
         if self.train.steps_per_batch is not None:
             return self.train.steps_per_batch
         return max(d for d in range(1, min(max_steps, 10) + 1) if max_steps % d == 0)
+
+
+def check_runnable(cfg: RunConfig) -> None:
+    """What a run needs from this machine beyond valid values, checked before anything is written (and not
+    by :meth:`RunConfig.validate`, which also runs where a finished run is only read): the package of
+    ``logger.backend`` and the classes ``train.callbacks`` names. ``ValueError`` in one line otherwise."""
+    backend = cfg.logger.backend
+    if backend in LOGGER_EXTRAS:
+        module, extra = LOGGER_EXTRAS[backend]
+        if not _installed(module):
+            raise ValueError(f"config logger.backend={backend!r} needs the {module} package, which is not "
+                             f'installed: pip install "torchrl_damac[{extra}]" (or logger=csv)')
+    needs = VIDEO_NEEDS.get(backend)
+    if cfg.train.log_video and needs and not _installed(needs):
+        raise ValueError(f"config train.log_video=true with logger.backend={backend!r} needs the {needs} "
+                         f"package (TorchRL's {backend} logger encodes the video with it), which is not "
+                         f"installed: pip install {needs}, or logger=csv")
+    from .callbacks import resolve_callback
+
+    for path in cfg.train.callbacks:
+        resolve_callback(path)
+
+
+def _installed(module: str) -> bool:
+    import importlib.util
+    import sys
+
+    if module in sys.modules:  # imported already, or set to None: an import that fails
+        return sys.modules[module] is not None
+    return importlib.util.find_spec(module) is not None
 
 
 def run_schema(algo_name: str = "damac"):

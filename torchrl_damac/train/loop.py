@@ -15,9 +15,15 @@ A run directory receives ``train.csv`` (one row per finished episode), ``eval.cs
 greedy evaluation), ``eval_episodes.csv`` (one row per greedy episode of each evaluation),
 ``reward_curve.png``, ``heatmaps.png`` (first, middle and last evaluation),
 ``rollout.gif`` (a greedy episode of the final policy), ``trajectories/`` (evaluation positions),
-``checkpoint.pt`` and ``config.yaml``, whatever the algorithm. A checkpoint holds weights, targets,
-optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
-K more episodes after a resume equal episodes K+1.. of an unbroken run.
+``checkpoint.pt``, ``config.yaml`` and, at the end, ``policy.pt`` (the actor alone,
+:func:`~torchrl_damac.train.policy.save_policy`), whatever the algorithm. A checkpoint holds weights,
+targets, optimisers, the replay buffer, the env state and every RNG stream, so ``resume`` continues exactly:
+K more episodes after a resume equal episodes K+1.. of an unbroken run. ``train.keep_checkpoints`` and
+``train.keep_best`` keep earlier states too, as snapshots without the replay buffer (``checkpoints/``, see
+:mod:`torchrl_damac.train.checkpoints`).
+
+:mod:`torchrl_damac.train.callbacks` hooks code of your own into the loop, and metrics of your own into its
+tables and logger.
 
 With ``train.num_seeds=R`` the same loop trains R independent replicas (seeds ``seed .. seed+R-1``) side by
 side, each writing those files into ``<run_dir>/seed<k>/`` (see :mod:`torchrl_damac.train.replicas`); the
@@ -47,9 +53,13 @@ from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS
 from ..replica_layout import ReplicaLayout
 from .builders import build_env
-from .checkpoints import buffer_state, read_checkpoint, restore_buffer, write_checkpoint
+from .callbacks import add_columns, adopt_header, build_callbacks
+from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, buffer_state,
+                          drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
+                          run_dir_of, snapshot_path, write_checkpoint)
 from .config import RunConfig
 from .evaluation import EVAL_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions, write_rollout_gif
+from ..analysis.video import episode_frames
 from .replicas import accounting_state, build_replicated, load_accounting_state, replica_records
 from .tables import rewind_logger
 
@@ -93,9 +103,11 @@ class Trainer:
         run_dir: where artifacts go (created).
         logger: an optional TorchRL logger (``CSVLogger``, ``WandbLogger``...) receiving the same scalars;
             with ``train.num_seeds=R > 1``, a sequence of R loggers (one per replica) or ``None``.
+        callbacks: :class:`~torchrl_damac.train.callbacks.Callback` instances, fired after those
+            ``train.callbacks`` names, in order.
     """
 
-    def __init__(self, cfg: RunConfig, run_dir, logger=None):
+    def __init__(self, cfg: RunConfig, run_dir, logger=None, callbacks=()):
         self.cfg = cfg.validate()
         self.run_dir = Path(run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -111,7 +123,7 @@ class Trainer:
         self.scenario = self.env.base_env.scenario
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
-        sizes = (self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
+        sizes = self._sizes = (self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
         # replica r starts from the networks the single run of seed + r starts from
         self.algorithm = build_replicated(lambda **kw: build_algorithm(cfg.algo, *sizes, **kw), layout,
                                           cfg.seed)
@@ -127,6 +139,15 @@ class Trainer:
             self.buffer.append_transform(self.replay_transform)
         self.counters = {"episodes": 0, "env_steps": 0, "updates": 0, "wall_time": 0.0}
         self.records = replica_records(cfg, self.run_dir, self.scenario, layout, logger)
+        for record in self.records:  # a resumed run's tables may hold callbacks' columns
+            for table in (record.train_table, record.eval_table):
+                adopt_header(table)
+        self.callbacks = [*build_callbacks(t.callbacks), *callbacks]
+        self._extras = {"train": {}, "eval": {}}  # scalars callbacks add to the next rows (log_extra)
+        self._phase = "train"
+        self.best = None  # train.keep_best: {"episode", "return"} of the best evaluation so far
+        #: the greedy rollout ``[R*E, T]`` of the latest evaluation (callbacks may read it)
+        self.last_evaluation_rollout = None
         self._stored_keys = None
         self._resume_rng = None
 
@@ -238,6 +259,7 @@ class Trainer:
         """Greedy episodes on the fixed evaluation seeds, per replica: ``[(eval.csv row, eval_episodes.csv
         rows)]``; saves their positions for the heatmaps."""
         data = greedy_rollout(self.eval_env, self.actor, self.scenario.max_steps, self.cfg.train.eval_seed)
+        self.last_evaluation_rollout = data
         results = []
         for record, part in zip(self.records, self.layout.parts(data)):
             positions = heatmap_positions(part, self.cfg.train.heatmap_episodes)
@@ -249,8 +271,9 @@ class Trainer:
     def checkpoint_path(self) -> Path:
         return self.run_dir / "checkpoint.pt"
 
-    def save_checkpoint(self) -> Path:
-        """Write everything needed to continue exactly, atomically (a crash keeps the previous one)."""
+    def checkpoint_state(self, with_buffer: bool = True) -> dict:
+        """Everything needed to continue exactly (the replay buffer only with ``with_buffer`` and
+        ``train.checkpoint_buffer``)."""
         algo_state = self.algorithm.state_dict()
         state = {
             "config": dataclasses.asdict(self.cfg),
@@ -261,9 +284,44 @@ class Trainer:
             "env": self.env.base_env.snapshot(),
             **accounting_state(self.records),
             "torch_rng": torch.get_rng_state(),
-            "buffer": buffer_state(self.buffer) if self.cfg.train.checkpoint_buffer else None,
+            "buffer": buffer_state(self.buffer) if with_buffer and self.cfg.train.checkpoint_buffer else None,
         }
-        return write_checkpoint(state, self.checkpoint_path())
+        if self.cfg.train.keep_best:
+            state["best"] = self.best
+        return state
+
+    def save_checkpoint(self) -> Path:
+        """Write everything needed to continue exactly, atomically (a crash keeps the previous one)."""
+        return write_checkpoint(self.checkpoint_state(), self.checkpoint_path())
+
+    def save_snapshot(self) -> Path | None:
+        """``train.keep_checkpoints``: ``checkpoints/episode_<N>.pt`` (the checkpoint's state without the
+        replay buffer), then the oldest pruned. Taken just before the checkpoint of the same episode: a run
+        killed in between takes it again on resume."""
+        keep = self.cfg.train.keep_checkpoints
+        if not keep:
+            return None
+        path = snapshot_path(self.run_dir, self.counters["episodes"])
+        path.parent.mkdir(exist_ok=True)
+        write_checkpoint(self.checkpoint_state(with_buffer=False), path)
+        prune_snapshots(self.run_dir, keep)
+        return path
+
+    def _save_if_best(self, metrics: dict) -> None:
+        """``train.keep_best``: ``checkpoints/best.pt``, ``best_policy.pt`` and ``best.json`` when this
+        evaluation's mean return beats every earlier one (the untrained policy's, at episode 0, is not a
+        candidate)."""
+        episode = self.counters["episodes"]
+        if not episode or (self.best is not None and metrics["return"] <= self.best["return"]):
+            return
+        self.best = {"episode": episode, "return": metrics["return"]}
+        folder = self.run_dir / SNAPSHOT_DIR
+        folder.mkdir(exist_ok=True)
+        write_checkpoint(self.checkpoint_state(with_buffer=False), folder / BEST_SNAPSHOT)
+        from .policy import save_policy
+
+        save_policy(self.actor, dataclasses.replace(self.cfg, resume=None), folder / BEST_POLICY)
+        _write_atomically(folder / BEST_INFO, lambda path: path.write_text(json.dumps(self.best) + "\n"))
 
     def load_policy(self, path) -> None:
         """Only the networks (and targets) of a checkpoint: for figures and evaluation, not to continue."""
@@ -272,6 +330,9 @@ class Trainer:
     def load_checkpoint(self, path) -> None:
         """Restore a :meth:`save_checkpoint`; drops metric rows logged after it."""
         state = read_checkpoint(path)
+        if not is_snapshot(path) and run_dir_of(path).resolve() == self.run_dir.resolve():
+            drop_snapshots_after(self.run_dir, int(state["counters"]["episodes"]))  # in place: as the tables
+        self.best = self._loaded_best(state.get("best"))
         self.algorithm.load_state_dict({"loss": state["loss"], "optimisers": state["optimisers"],
                                         "extra": state.get("algorithm")})
         self.counters = dict(state["counters"])
@@ -289,16 +350,73 @@ class Trainer:
             record.eval_episode_table.truncate_after(episode)
             record.logger_skip_through = rewind_logger(record.logger, episode, logged_through)
 
+    def _loaded_best(self, best):
+        """The best evaluation a checkpoint recorded, if this run directory's ``best.pt`` is that one
+        (else ``None``: the next evaluation writes it)."""
+        info = self.run_dir / SNAPSHOT_DIR / BEST_INFO
+        if best is None or not info.exists() or json.loads(info.read_text())["episode"] != best["episode"]:
+            return None
+        return best
+
+    # ---------------------------------------------------------------- callbacks
+    def log_extra(self, values: dict) -> None:
+        """Scalars for the row being logged: the evaluation's eval.csv row inside ``on_evaluation_end``, else
+        the train.csv rows of the next episodes that end (the latest value of each key). A list of R values
+        gives each of ``train.num_seeds=R`` seeds its own."""
+        self._extras[self._phase].update(values)
+
+    def _fire(self, hook: str, *args, phase: str = "train") -> None:
+        self._phase = phase
+        try:
+            for callback in self.callbacks:
+                out = getattr(callback, hook)(self, *args)
+                if out:
+                    self.log_extra(out)
+        finally:
+            self._phase = "train"
+
+    def _with_extras(self, row: dict, phase: str, replica: int) -> dict:
+        """``row`` with the scalars callbacks added for ``phase`` (replica ``replica``'s where a list)."""
+        extras = self._extras[phase]
+        if not extras:
+            return row
+        per_replica = {k: v[replica] if isinstance(v, (list, tuple)) else v for k, v in extras.items()}
+        return {**row, **{k: _scalar(v) for k, v in per_replica.items()}}
+
+    def _append(self, table, row: dict, phase: str) -> None:
+        add_columns(table, self._extras[phase])
+        table.append(row)
+
     # --------------------------------------------------------------------- run
     def _record_evaluation(self) -> dict:
         """Evaluate; returns the metrics (of replica 0 when there are several: all go to their tables)."""
         results = self.evaluate()
-        for record, (metrics, episodes) in zip(self.records, results):
+        self._extras["eval"] = {}
+        self._fire("on_evaluation_end", results[0][0], phase="eval")
+        episode = self.counters["episodes"]
+        for r, (record, (metrics, episodes)) in enumerate(zip(self.records, results)):
+            metrics = self._with_extras(metrics, "eval", r)
             record.log("eval", metrics)  # the logger first: it never lacks a row the tables hold
+            if (self.cfg.train.log_video and record.logger is not None
+                    and episode > record.logger_skip_through):
+                record.logger.log_video("eval/rollout", self._evaluation_video(r), step=episode)
             for row in episodes:
                 record.eval_episode_table.append(row)
-            record.eval_table.append(metrics)
+            self._append(record.eval_table, metrics, "eval")
+        if self.cfg.train.keep_best:
+            self._save_if_best(results[0][0])
         return results[0][0]
+
+    def _evaluation_video(self, replica: int, frames: int = 100) -> torch.Tensor:
+        """The first greedy episode of replica ``replica``'s latest evaluation as ``uint8 [1, T', 3, H, W]``
+        (TorchRL's ``log_video`` layout), about ``frames`` frames, as ``rollout.gif`` draws it."""
+        first = self.layout.parts(self.last_evaluation_rollout)[replica][0]  # [T]
+        positions = torch.cat((first.get(("agents", "position"))[:1],
+                               first.get(("next", "agents", "position"))))
+        goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))
+        images = episode_frames(self.scenario, positions.cpu().numpy(), goals.cpu().numpy(),
+                                every=max(1, first.shape[0] // frames))
+        return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).unsqueeze(0)
 
     def planned_episodes(self) -> int:
         """The episodes the run trains: ``train.episodes`` rounded up to whole batches of ``env.num_envs``
@@ -339,6 +457,7 @@ class Trainer:
         cfg, t = self.cfg, self.cfg.train
         if self.counters["episodes"] >= t.episodes:  # a checkpoint that holds them all: only the end is left
             self.finish()
+            self._fire("on_train_end", {})
             return {}
         for note in self.start_notes():
             print(note, file=sys.stderr, flush=True)
@@ -365,19 +484,24 @@ class Trainer:
             while self.counters["episodes"] < t.episodes:
                 with torch.no_grad():
                     batch = next(it)
+                self._fire("on_batch_collected", batch)
                 losses = learn(batch)
+                if losses:
+                    self._fire("on_update", losses)
                 self.algorithm.set_env_steps(self.counters["env_steps"])  # schedules for the next batch
                 self.counters["wall_time"] = time.perf_counter() - start
                 rows = []
-                for record, part in zip(self.records, self.layout.parts(batch)):
+                for r, (record, part) in enumerate(zip(self.records, self.layout.parts(batch))):
                     counters = dict(self.counters)  # each replica counts its own (equal) episodes
-                    rows = record.accounting.add(part, losses, counters)
+                    rows = [self._with_extras(row, "train", r) for row in record.accounting.add(part, losses,
+                                                                                              counters)]
                     for row in rows:
                         record.log("train", row)
-                        record.train_table.append(row)
+                        self._append(record.train_table, row, "train")
                 self.counters["episodes"] = counters["episodes"]
                 if not rows:
                     continue
+                self._extras["train"] = {}
                 episodes = self.counters["episodes"]
                 progress.update(len(rows))
                 progress.set_postfix(
@@ -391,6 +515,7 @@ class Trainer:
                     next_eval = self._next_multiple(t.eval_every)
                 saved = finished or (t.checkpoint_every and episodes >= next_ckpt)
                 if saved:
+                    self.save_snapshot()
                     self.save_checkpoint()
                     next_ckpt = self._next_multiple(t.checkpoint_every)
                 if stop.requested:  # SIGTERM: a safe point (episodes just ended, as at every checkpoint)
@@ -404,14 +529,37 @@ class Trainer:
             progress.close()
             collector.shutdown()
         self.finish()
+        self._fire("on_train_end", last_eval or {})
         return last_eval or {}
 
     def finish(self) -> None:
-        """The end-of-run files: the figures, then ``finished.json`` (last, so that a run killed in between
-        has none and a resume writes them again). Idempotent: a second call writes the same files."""
+        """The end-of-run files: the figures, ``policy.pt``, then ``finished.json`` (last, so that a run
+        killed in between has none and a resume writes them again). Idempotent: a second call writes the
+        same files."""
         self.write_figures()
+        self.write_policies()
         if self.counters["episodes"] >= self.cfg.train.episodes:
             self._write_finished_marker()
+
+    def write_policies(self) -> list[Path]:
+        """``policy.pt`` (:func:`~torchrl_damac.train.policy.save_policy`: the actor and the single run's
+        config) in the run directory, or in each ``seed<k>/`` with that seed's own rows of the replicated
+        actor for ``train.num_seeds > 1``."""
+        from .policy import POLICY_FILE, _replica_slice, save_policy
+
+        if self.layout.count == 1:
+            return [save_policy(self.actor, dataclasses.replace(self.cfg, resume=None),
+                                self.run_dir / POLICY_FILE)]
+        with torch.random.fork_rng():  # building a network draws its initial weights: the run's RNG is kept
+            single = build_algorithm(self.cfg.algo, *self._sizes).actor
+        replicated, shapes = self.actor.state_dict(), single.state_dict()
+        paths = []
+        for r, record in enumerate(self.records):
+            single.load_state_dict(_replica_slice(replicated, shapes, self.layout.count, r))
+            cfg = dataclasses.replace(self.cfg, seed=record.seed, resume=None,
+                                      train=dataclasses.replace(self.cfg.train, num_seeds=1))
+            paths.append(save_policy(single, cfg, record.run_dir / POLICY_FILE))
+        return paths
 
     def _write_finished_marker(self) -> None:
         """``finished.json``: the run trained all its episodes (``resume=auto`` then skips it, checkpoint or
@@ -468,6 +616,13 @@ class Trainer:
         paths = [write_rollout_gif(self.scenario, part, path or record.run_dir / "rollout.gif", frames)
                  for record, part in zip(self.records, self.layout.parts(data))]
         return paths[0]
+
+
+def _scalar(value):
+    """A callback's value as a Python number where it is one (a 0-d tensor, a numpy scalar)."""
+    if torch.is_tensor(value) or isinstance(value, np.generic):
+        return value.item()
+    return value
 
 
 def _write_atomically(path: Path, write) -> Path:

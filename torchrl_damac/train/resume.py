@@ -5,17 +5,21 @@ where the command line names a key (:func:`resumed_config`); ``resume=auto`` con
 run's own directory if that holds one with the same settings, or starts it there
 (:func:`auto_resumed_config`). :func:`resume_status` then says, reading the checkpoint without loading it,
 whether there is anything left to train. Everything here reads; nothing trains.
+
+``resume=<run>/checkpoints/episode_<N>.pt`` (a snapshot, :mod:`.checkpoints`) continues that run's state at
+episode N into the run directory of this invocation, never into ``<run>`` itself, whose later episodes it
+would overwrite (:func:`snapshot_target_refusal`).
 """
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-from .checkpoints import FINISHED_MARKER
+from .checkpoints import FINISHED_MARKER, is_snapshot, run_dir_of
 from .overrides import CONFIG_GROUPS
 
 __all__ = ["AUTO_RESUME", "COMPLETE", "auto_resumed_config", "checkpoint_episodes", "finished_message",
-           "resume_status", "resumed_config", "to_run_config_without_resume"]
+           "resume_status", "resumed_config", "snapshot_target_refusal", "to_run_config_without_resume"]
 
 #: ``resume=auto``: continue in this run's own directory if it holds a checkpoint, else start there
 AUTO_RESUME = "auto"
@@ -33,7 +37,8 @@ _FIXED_ON_RESUME = ("seed", "algo.name", "algo.beta", "algo.hidden", "algo.depth
                     "train.num_seeds", "train.buffer_size")
 
 #: settings a run may change when it continues (``resume=auto`` compares everything else)
-_CONTINUABLE = ("resume", "train.episodes", "train.progress")
+_CONTINUABLE = ("resume", "train.episodes", "train.progress", "train.keep_checkpoints", "train.keep_best",
+                "train.log_video", "train.callbacks")
 
 
 def _to_run_config(dict_config):
@@ -71,10 +76,11 @@ def resume_status(cfg):
     if not cfg.resume:
         return None
     resume = Path(cfg.resume)
-    run_dir = resume if resume.is_dir() else resume.parent
+    run_dir = run_dir_of(resume)
     path = resume / "checkpoint.pt" if resume.is_dir() else resume
     marker = run_dir / FINISHED_MARKER
-    done = json.loads(marker.read_text())["episodes"] if marker.exists() else None
+    # a snapshot starts a new run directory: the source run being finished does not matter
+    done = json.loads(marker.read_text())["episodes"] if marker.exists() and not is_snapshot(path) else None
     if done is not None and done >= cfg.train.episodes:
         return (f"the run at {run_dir} is finished ({done} episodes, train.episodes={cfg.train.episodes}); "
                 f"to train it further: damac-train resume={run_dir} train.episodes={2 * done}")
@@ -94,7 +100,17 @@ def resume_status(cfg):
 
 
 def finished_message(cfg):
-    """For a resume of a finished run (``finished.json`` covers ``train.episodes``): what to do instead."""
+    """For a resume of a finished run (``finished.json`` covers ``train.episodes``): what to do instead.
+
+    The app's last check before a run starts, so it also raises ``ValueError`` (one line) for what the run
+    needs from this machine (:func:`~torchrl_damac.train.config.check_runnable`: the logger's package, the
+    callbacks' classes)."""
+    from .config import check_runnable
+
+    check_runnable(cfg)
+    refusal = snapshot_target_refusal(cfg.resume, _app_run_dir())
+    if refusal:
+        raise ValueError(refusal)
     status = resume_status(cfg)
     return status if status not in (None, COMPLETE) else None
 
@@ -110,7 +126,7 @@ def resumed_config(resume: str, overrides=()):
     path = Path(resume)
     if not path.exists():
         raise ValueError(f"resume={resume!r}: no such run directory or checkpoint file")
-    run_dir = path if path.is_dir() else path.parent
+    run_dir = run_dir_of(path)
     saved = run_dir / "config.yaml"
     if not saved.exists():
         raise ValueError(f"resume={resume!r}: {run_dir} holds no config.yaml, so it is not a run "
@@ -134,6 +150,26 @@ def resumed_config(resume: str, overrides=()):
                              f"{_lookup(before, key)!r}")
     cfg.resume = str(resume)
     return _to_run_config(cfg)
+
+
+def snapshot_target_refusal(resume, run_dir):
+    """Why ``resume`` (a snapshot) may not continue into ``run_dir``, or ``None``: a snapshot continues into a
+    new run directory, and ``run_dir`` is the run it was taken from."""
+    if not resume or run_dir is None or not is_snapshot(resume) \
+            or Path(run_dir).resolve() != run_dir_of(resume).resolve():
+        return None
+    source = run_dir_of(resume)
+    return (f"resume={str(resume)!r}: a snapshot continues into a new run directory, and "
+            f"hydra.run.dir={str(run_dir)!r} is the run it was taken from (its later episodes would be "
+            f"lost); leave hydra.run.dir out or name a new one, or resume={source} to continue its latest "
+            "checkpoint.pt")
+
+
+def _app_run_dir():
+    """The run directory Hydra made for this invocation of the app, or ``None`` outside the app."""
+    from hydra.core.hydra_config import HydraConfig
+
+    return Path(HydraConfig.get().runtime.output_dir) if HydraConfig.initialized() else None
 
 
 def _fixed_on_resume(key: str) -> bool:
