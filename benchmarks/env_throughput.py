@@ -31,7 +31,7 @@ the compared numbers alike.
 The compile time of the compiled step (its first call) is excluded and printed once per B.
 ``env-steps/s = B / (seconds per call)`` and ``agent-steps/s = env-steps/s * n_agents``.
 
-Goals (issue 2): >= 1M env-steps/s at N=6, B=4096 through ``step_and_maybe_reset``, and >= 100k
+Goals: >= 1M env-steps/s at N=6, B=4096 through ``step_and_maybe_reset``, and >= 100k
 env-steps/s at B=8 for the raw step; the report ends with both. Results:
 ``benchmarks/results/env_throughput.md``; earlier anchors: ``/work/shared/design/reference-facts.md``.
 
@@ -443,7 +443,7 @@ def main(argv=None) -> None:
                 goals.append(f"- {scenario}, B=8, {mode}, raw step: {si(rate)} env-steps/s "
                              f"(goal >= 100k: {'met' if rate >= 1e5 else 'NOT met'})")
     if goals:
-        emit(["### goals (issue 2)", "", *goals, ""])
+        emit(["### goals", "", *goals, ""])
     emit([f"- load average at end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}; "
           f"total time {time.perf_counter() - began:.0f} s"])
 

@@ -1,4 +1,4 @@
-"""The box rasteriser of :mod:`torchrl_damac.domain.grid` as it was before wall maps (issue 26), frozen
+"""The box rasteriser of :mod:`torchrl_damac.domain.grid` as it was before wall maps, frozen
 here as the reference for ``test_wallmap_equivalence.py``: our scenarios must keep their lambda values
 bit for bit now that they go through :class:`~torchrl_damac.domain.walls.WallMap`.
 

@@ -1,4 +1,4 @@
-"""Our scenarios keep their lambda values, bit for bit, now that they go through WallMap (issue 26).
+"""Our scenarios keep their lambda values, bit for bit, now that they go through WallMap.
 
 The reference is the rasteriser as it was (``legacy_raster.py``, frozen) plus the unchanged solver and
 normalisation; the grids' digests below were also recorded with the old code, before the change.

@@ -1,4 +1,4 @@
-"""Issue 25, the loop's side: ``policy.pt`` at the end of every run (per seed side by side), snapshots
+"""After training, the loop's side: ``policy.pt`` at the end of every run (per seed side by side), snapshots
 (``train.keep_checkpoints``, ``train.keep_best``) and resuming from them into a new run directory,
 evaluation videos to the logger, TensorBoard / MLflow through TorchRL's ``get_logger``, and callbacks."""
 from __future__ import annotations
@@ -88,6 +88,8 @@ def test_snapshots_are_kept_as_asked_and_hold_no_buffer(tmp_path):
     assert snapshot["counters"]["episodes"] == 12 and latest["counters"]["episodes"] == 16
     size = (run_dir / "checkpoints" / "episode_0000016.pt").stat().st_size
     assert size < (run_dir / "checkpoint.pt").stat().st_size
+    # a snapshot's policy is the run's at that episode: the last one's replays the last evaluation
+    _replays_last_evaluation(run_dir / "checkpoints" / "episode_0000016.pt", run_dir)
 
 
 def test_best_snapshot_follows_the_best_evaluation(tmp_path):

@@ -38,7 +38,8 @@ __all__ = ["IGNORED_KEYS", "RunGroups", "flat_config", "group_runs", "compare_ru
 
 #: keys that tell runs apart without changing what they learn (or that are the comparison's own axes)
 IGNORED_KEYS = ("seed", "resume", "device", "env.name", "train.threads", "train.progress", "train.figures",
-                "train.num_seeds", "train.checkpoint_every", "train.checkpoint_buffer")
+                "train.num_seeds", "train.checkpoint_every", "train.checkpoint_buffer",
+                "train.keep_checkpoints", "train.keep_best", "train.log_video", "train.callbacks")
 _IGNORED_PREFIXES = ("logger.",)
 
 

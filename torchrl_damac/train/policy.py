@@ -26,8 +26,8 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["POLICY_FILE", "POLICY_FORMAT", "load_policy", "make_run_env", "policy_source", "run_config",
-           "save_policy"]
+__all__ = ["POLICY_FILE", "POLICY_FORMAT", "is_policy_file", "load_policy", "make_run_env", "policy_source",
+           "run_config", "save_policy"]
 
 #: the policy-only file of a run directory
 POLICY_FILE = "policy.pt"
@@ -44,15 +44,24 @@ def run_config(path):
     from .config import to_run_config
 
     path = Path(path)
-    if path.is_file() and path.suffix == ".pt" and path.name != "checkpoint.pt":
+    if path.is_file() and is_policy_file(path):
         text = _read_policy_file(path)["config"]
         cfg = to_run_config(OmegaConf.create(text))
-    else:
+    else:  # a run directory, its checkpoint.pt, or a snapshot in its checkpoints/ folder
         run_dir = path if path.is_dir() else path.parent
+        if run_dir.name == "checkpoints" and not (run_dir / "config.yaml").is_file():
+            run_dir = run_dir.parent
         if not (run_dir / "config.yaml").is_file():
             raise FileNotFoundError(f"{path} is not a run of damac-train: {run_dir} holds no config.yaml")
         cfg = to_run_config(OmegaConf.load(run_dir / "config.yaml"))
     return dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, num_seeds=1), resume=None)
+
+
+def is_policy_file(path: Path) -> bool:
+    """Whether ``path`` names a policy-only file (``policy.pt``, ``checkpoints/best_policy.pt``: a name
+    ending in ``policy.pt``) rather than a checkpoint (``checkpoint.pt``, ``checkpoints/episode_<N>.pt``,
+    ``checkpoints/best.pt``)."""
+    return Path(path).name.endswith(POLICY_FILE)
 
 
 def _read_policy_file(path: Path) -> dict:
@@ -109,8 +118,9 @@ def load_policy(path, *, replica: int | None = None, device: str | None = None):
     """The trained actor of a run, as a TorchRL ``TensorDictModule`` in eval mode.
 
     Args:
-        path: a run directory (its ``policy.pt``, else its ``checkpoint.pt``), a ``policy.pt`` or a
-            ``checkpoint.pt``.
+        path: a run directory (its ``policy.pt``, else its ``checkpoint.pt``), a ``policy.pt`` (or
+            ``checkpoints/best_policy.pt``), a ``checkpoint.pt`` or a snapshot of the checkpoint history
+            (``checkpoints/episode_<N>.pt``, ``checkpoints/best.pt``).
         replica: for the ``checkpoint.pt`` of a run of ``train.num_seeds=R > 1``, which seed's policy
             (0 .. R-1, seed ``seed + replica``); each seed's own directory holds its ``policy.pt`` once the
             run has finished.
@@ -126,7 +136,7 @@ def load_policy(path, *, replica: int | None = None, device: str | None = None):
     if device is not None:
         cfg = dataclasses.replace(cfg, device=device)
     algorithm = _build_algorithm(cfg)
-    if source.name == "checkpoint.pt":
+    if not is_policy_file(source):
         state = read_checkpoint(source, mmap=True)["loss"]
         single = algorithm.loss.state_dict()  # R seeds side by side: first dimensions R times these
         ratios = {v.shape[0] // single[k].shape[0] for k, v in state.items()
