@@ -3,9 +3,9 @@
 # Where we depart from maddpg-pytorch (each also in torchrl_damac/algorithms/maddpg.py's docstring):
 # - actor step: agent i's straight-through Gumbel sample, the other agents' current greedy actions
 #   (maddpg-pytorch's choice; epymarl feeds the others' detached Gumbel samples instead);
-# - one gradient-norm clip of 0.5 over all agents' parameters together (maddpg-pytorch: per agent, so each
-#   agent's step is clipped at 0.5 alone; ours is at most as large; algo.clip_per_agent=true is the reference's,
-#   not yet the default: benchmarks/decisive_experiments.sh measures it first);
+# - the gradient-norm clip of 0.5 is maddpg-pytorch's, per agent (clip_per_agent: true); false clips all
+#   agents' parameters together, which made MADDPG weaker in the measurement of benchmarks/RESULTS.md
+#   ("What limits the off-policy family": 3 seeds x 1000 Bottleneck episodes);
 # - all agents update at once, on one shared sample (maddpg-pytorch: agent by agent, each on its own sample).
 defaults:
   - maddpg_schema
@@ -22,4 +22,4 @@ logits_reg_coeff: 0.001 # maddpg-pytorch: 1e-3 * mean(logits^2) in the policy lo
 temperature: 1.0        # maddpg-pytorch: straight-through Gumbel-softmax at temperature 1
 max_grad_norm: 0.5      # maddpg-pytorch: clip_grad_norm 0.5 for policies and critics
 critic_max_grad_norm: null  # null: max_grad_norm
-clip_per_agent: false   # ours: one clip norm over all agents; true: each agent's policy and critic alone (maddpg-pytorch)
+clip_per_agent: true    # maddpg-pytorch: each agent's policy and critic clipped alone; false: one norm over all agents

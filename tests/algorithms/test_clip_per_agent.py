@@ -1,5 +1,5 @@
 """``algo.clip_per_agent``: each agent's network clipped on its own gradient norm, as maddpg-pytorch and MAAC
-clip their policies, against one norm over all agents (ours by default)."""
+clip their policies (MADDPG's default), against one norm over all agents (MAAC's and DAMAC's default)."""
 from __future__ import annotations
 
 import math
@@ -40,7 +40,7 @@ def test_each_agent_is_clipped_on_its_own_norm(network, replicas):
 
 
 def test_without_it_one_norm_over_all_agents_scales_every_agent_alike():
-    cfg = MaddpgConfig(hidden=8, max_grad_norm=0.5)
+    cfg = MaddpgConfig(hidden=8, max_grad_norm=0.5, clip_per_agent=False)
     after, before = _grads_after_step(cfg, "actor", [1e-4, 1.0, 10.0])
     scale = 0.5 / math.sqrt(float(before.pow(2).sum()))
     torch.testing.assert_close(after, before * scale, rtol=1e-4, atol=1e-12)
@@ -51,7 +51,9 @@ def test_maacs_shared_critic_stays_clipped_as_a_whole():
     assert algorithm.per_agent_critic is False and algorithm._clip_critic_per_agent is False
 
 
-def test_it_needs_a_network_per_agent():
-    with pytest.raises(ValueError,
-                       match="algo.clip_per_agent=true is not allowed with algo.share_params=true"):
-        MaddpgConfig(clip_per_agent=True, share_params=True).validate()
+def test_the_default_is_the_references_and_one_shared_network_is_clipped_whole():
+    assert MaddpgConfig().clip_per_agent is True  # maddpg-pytorch's; measured in benchmarks/RESULTS.md
+    per_agent = build_algorithm(MaddpgConfig(hidden=8), N, OBS, A)
+    assert per_agent._clip_actor_per_agent and per_agent._clip_critic_per_agent
+    shared = build_algorithm(MaddpgConfig(hidden=8, share_params=True), N, OBS, A)  # no per-agent rows
+    assert not shared._clip_actor_per_agent and not shared._clip_critic_per_agent

@@ -74,10 +74,6 @@ class AlgoConfig:
             if getattr(self, key) is not None and not getattr(self, key) > 0:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: "
                                  "must be > 0 or null")
-        # clip_per_agent: the off-policy actor-critics' option
-        if getattr(self, "clip_per_agent", False) and self.share_params:
-            raise ValueError("config algo.clip_per_agent=true is not allowed with algo.share_params=true: "
-                             "shared networks have no per-agent parameters to clip alone")
 
 
 class Algorithm:
@@ -260,8 +256,13 @@ class OffPolicyActorCritic(Algorithm):
     per_agent_critic: bool = False
 
     @property
+    def _clip_actor_per_agent(self) -> bool:
+        """``clip_per_agent`` where each agent has a policy of its own (one shared policy: clipped whole)."""
+        return bool(getattr(self.cfg, "clip_per_agent", False)) and not self.cfg.share_params
+
+    @property
     def _clip_critic_per_agent(self) -> bool:
-        return bool(getattr(self.cfg, "clip_per_agent", False)) and self.per_agent_critic
+        return self._clip_actor_per_agent and self.per_agent_critic
 
     def __init__(self, cfg, n_agents, obs_dim, n_actions, device="cpu", replicas: int = 1):
         super().__init__(cfg, n_agents, obs_dim, n_actions, device, replicas)
@@ -310,7 +311,7 @@ class OffPolicyActorCritic(Algorithm):
         loss_actor, actor_meta = self.loss.actor_loss(sample)
         loss_actor = layout.mean(loss_actor)
         self._step("actor", loss_actor.sum(), self.loss.actor_network_params.values(True, True),
-                   self.cfg.max_grad_norm, getattr(self.cfg, "clip_per_agent", False))
+                   self.cfg.max_grad_norm, self._clip_actor_per_agent)
         self.target_updater.step()
         # tensors on the device: nothing here waits for the device; the Trainer reads them once per
         # logged episode

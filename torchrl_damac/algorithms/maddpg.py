@@ -7,8 +7,8 @@ Departures from maddpg-pytorch's discrete branch (``conf/algo/maddpg.yaml`` says
   reference: 0.95, 0.01, 0.01, 64), as the paper tuned every baseline to DAMAC's settings;
 * in the actor step agent ``i`` plays its straight-through Gumbel sample and the other agents their current
   greedy actions, as maddpg-pytorch does (epymarl feeds the others' detached Gumbel samples);
-* one gradient-norm clip of 0.5 over all agents' parameters together (the reference clips each agent's
-  networks alone, so each agent's step may be larger there; ``clip_per_agent=True`` does that);
+* the gradient-norm clip of 0.5 is the reference's, each agent's networks alone (``clip_per_agent=True``,
+  the default; ``False`` clips all agents' parameters together, which measured weaker: benchmarks/RESULTS.md);
 * all agents are updated at once on one shared sample (the reference updates agent by agent, each on a
   sample of its own).
 """
@@ -37,7 +37,7 @@ class MaddpgConfig(AlgoConfig):
     # clip each agent's own network alone (its own gradient norm), as maddpg-pytorch and MAAC clip their
     # policies (and maddpg-pytorch its critics); False: one norm over all agents' parameters together. Only
     # the networks with one copy per agent (share_params=false): the actor, and MADDPG's critics
-    clip_per_agent: bool = False
+    clip_per_agent: bool = True
 
     def validate(self) -> None:
         super().validate()
