@@ -60,9 +60,9 @@ class WallMapLambda(Transform):
         out_key: where lambda ``[*B, n, 1]`` is written.
 
     Raises:
-        ValueError, TypeError: a bad resolution, connectivity or solver, or a grid too large (as
-        :class:`~torchrl_damac.domain.fields.LambdaField`); at reset, a goal inside a wall
-        (:meth:`check_goals`).
+        ValueError: a bad resolution, connectivity or solver, or a grid too large (as
+            :class:`~torchrl_damac.domain.fields.LambdaField` raises them, ``TypeError`` for a solver of
+            the wrong type); at reset, a goal inside a wall (:meth:`check_goals`).
 
     Examples:
         >>> import torch
