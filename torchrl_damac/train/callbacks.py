@@ -102,3 +102,57 @@ def add_columns(table, names) -> None:
         writer.writerow(table.columns)
         writer.writerows(row + [""] * (len(table.columns) - len(row)) for row in rows)
     os.replace(tmp, table.path)
+
+
+def _scalar(value):
+    """A callback's value as a Python number where it is one (a 0-d tensor, a numpy scalar)."""
+    import numpy as np
+    import torch
+
+    if torch.is_tensor(value) or isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+class CallbackHub:
+    """The Trainer's callbacks and the scalars they add to the rows being logged.
+
+    ``phase`` is ``"eval"`` while ``on_evaluation_end`` runs (its scalars join that evaluation's eval.csv
+    row) and ``"train"`` otherwise (they join the train.csv rows of the next episodes that end).
+    """
+
+    def __init__(self, callbacks):
+        self.callbacks = list(callbacks)
+        self.extras: dict[str, dict] = {"train": {}, "eval": {}}
+        self.phase = "train"
+
+    def log_extra(self, values: dict) -> None:
+        self.extras[self.phase].update(values)
+
+    def fire(self, trainer, hook: str, *args, phase: str = "train") -> None:
+        """Call ``hook(trainer, *args)`` of every callback; a returned dict is logged as :meth:`log_extra`."""
+        self.phase = phase
+        try:
+            for callback in self.callbacks:
+                out = getattr(callback, hook)(trainer, *args)
+                if out:
+                    self.log_extra(out)
+        finally:
+            self.phase = "train"
+
+    def with_extras(self, row: dict, phase: str, replica: int) -> dict:
+        """``row`` with the scalars callbacks added for ``phase`` (replica ``replica``'s where a list)."""
+        extras = self.extras[phase]
+        if not extras:
+            return row
+        per_replica = {k: v[replica] if isinstance(v, (list, tuple)) else v for k, v in extras.items()}
+        return {**row, **{k: _scalar(v) for k, v in per_replica.items()}}
+
+    def append(self, table, row: dict, phase: str) -> None:
+        """Append ``row`` to ``table``, first widening it by the columns callbacks added."""
+        add_columns(table, self.extras[phase])
+        table.append(row)
+
+    def clear(self, phase: str) -> None:
+        self.extras[phase] = {}
+

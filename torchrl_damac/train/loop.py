@@ -53,7 +53,7 @@ from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS
 from ..replica_layout import ReplicaLayout
 from .builders import build_env
-from .callbacks import add_columns, adopt_header, build_callbacks
+from .callbacks import CallbackHub, adopt_header, build_callbacks
 from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, buffer_state,
                           drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
                           run_dir_of, snapshot_path, write_checkpoint)
@@ -142,9 +142,7 @@ class Trainer:
         for record in self.records:  # a resumed run's tables may hold callbacks' columns
             for table in (record.train_table, record.eval_table):
                 adopt_header(table)
-        self.callbacks = [*build_callbacks(t.callbacks), *callbacks]
-        self._extras = {"train": {}, "eval": {}}  # scalars callbacks add to the next rows (log_extra)
-        self._phase = "train"
+        self.hooks = CallbackHub([*build_callbacks(t.callbacks), *callbacks])
         self.best = None  # train.keep_best: {"episode", "return"} of the best evaluation so far
         #: the greedy rollout ``[R*E, T]`` of the latest evaluation (callbacks may read it)
         self.last_evaluation_rollout = None
@@ -363,46 +361,28 @@ class Trainer:
         """Scalars for the row being logged: the evaluation's eval.csv row inside ``on_evaluation_end``, else
         the train.csv rows of the next episodes that end (the latest value of each key). A list of R values
         gives each of ``train.num_seeds=R`` seeds its own."""
-        self._extras[self._phase].update(values)
+        self.hooks.log_extra(values)
 
-    def _fire(self, hook: str, *args, phase: str = "train") -> None:
-        self._phase = phase
-        try:
-            for callback in self.callbacks:
-                out = getattr(callback, hook)(self, *args)
-                if out:
-                    self.log_extra(out)
-        finally:
-            self._phase = "train"
-
-    def _with_extras(self, row: dict, phase: str, replica: int) -> dict:
-        """``row`` with the scalars callbacks added for ``phase`` (replica ``replica``'s where a list)."""
-        extras = self._extras[phase]
-        if not extras:
-            return row
-        per_replica = {k: v[replica] if isinstance(v, (list, tuple)) else v for k, v in extras.items()}
-        return {**row, **{k: _scalar(v) for k, v in per_replica.items()}}
-
-    def _append(self, table, row: dict, phase: str) -> None:
-        add_columns(table, self._extras[phase])
-        table.append(row)
+    @property
+    def callbacks(self) -> list:
+        return self.hooks.callbacks
 
     # --------------------------------------------------------------------- run
     def _record_evaluation(self) -> dict:
         """Evaluate; returns the metrics (of replica 0 when there are several: all go to their tables)."""
         results = self.evaluate()
-        self._extras["eval"] = {}
-        self._fire("on_evaluation_end", results[0][0], phase="eval")
+        self.hooks.clear("eval")
+        self.hooks.fire(self, "on_evaluation_end", results[0][0], phase="eval")
         episode = self.counters["episodes"]
         for r, (record, (metrics, episodes)) in enumerate(zip(self.records, results)):
-            metrics = self._with_extras(metrics, "eval", r)
+            metrics = self.hooks.with_extras(metrics, "eval", r)
             record.log("eval", metrics)  # the logger first: it never lacks a row the tables hold
             if (self.cfg.train.log_video and record.logger is not None
                     and episode > record.logger_skip_through):
                 record.logger.log_video("eval/rollout", self._evaluation_video(r), step=episode)
             for row in episodes:
                 record.eval_episode_table.append(row)
-            self._append(record.eval_table, metrics, "eval")
+            self.hooks.append(record.eval_table, metrics, "eval")
         if self.cfg.train.keep_best:
             self._save_if_best(results[0][0])
         return results[0][0]
@@ -457,7 +437,7 @@ class Trainer:
         cfg, t = self.cfg, self.cfg.train
         if self.counters["episodes"] >= t.episodes:  # a checkpoint that holds them all: only the end is left
             self.finish()
-            self._fire("on_train_end", {})
+            self.hooks.fire(self, "on_train_end", {})
             return {}
         for note in self.start_notes():
             print(note, file=sys.stderr, flush=True)
@@ -484,24 +464,24 @@ class Trainer:
             while self.counters["episodes"] < t.episodes:
                 with torch.no_grad():
                     batch = next(it)
-                self._fire("on_batch_collected", batch)
+                self.hooks.fire(self, "on_batch_collected", batch)
                 losses = learn(batch)
                 if losses:
-                    self._fire("on_update", losses)
+                    self.hooks.fire(self, "on_update", losses)
                 self.algorithm.set_env_steps(self.counters["env_steps"])  # schedules for the next batch
                 self.counters["wall_time"] = time.perf_counter() - start
                 rows = []
                 for r, (record, part) in enumerate(zip(self.records, self.layout.parts(batch))):
                     counters = dict(self.counters)  # each replica counts its own (equal) episodes
-                    rows = [self._with_extras(row, "train", r) for row in record.accounting.add(part, losses,
-                                                                                              counters)]
+                    ended = record.accounting.add(part, losses, counters)
+                    rows = [self.hooks.with_extras(row, "train", r) for row in ended]
                     for row in rows:
                         record.log("train", row)
-                        self._append(record.train_table, row, "train")
+                        self.hooks.append(record.train_table, row, "train")
                 self.counters["episodes"] = counters["episodes"]
                 if not rows:
                     continue
-                self._extras["train"] = {}
+                self.hooks.clear("train")
                 episodes = self.counters["episodes"]
                 progress.update(len(rows))
                 progress.set_postfix(
@@ -529,7 +509,7 @@ class Trainer:
             progress.close()
             collector.shutdown()
         self.finish()
-        self._fire("on_train_end", last_eval or {})
+        self.hooks.fire(self, "on_train_end", last_eval or {})
         return last_eval or {}
 
     def finish(self) -> None:
@@ -616,13 +596,6 @@ class Trainer:
         paths = [write_rollout_gif(self.scenario, part, path or record.run_dir / "rollout.gif", frames)
                  for record, part in zip(self.records, self.layout.parts(data))]
         return paths[0]
-
-
-def _scalar(value):
-    """A callback's value as a Python number where it is one (a 0-d tensor, a numpy scalar)."""
-    if torch.is_tensor(value) or isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def _write_atomically(path: Path, write) -> Path:
