@@ -8,8 +8,6 @@
 # - the attention critic's shared parameters get the summed gradient of the n agents' losses; the reference
 #   scales those gradients by 1 / n (scale_shared_grads); Adam's step does not depend on that scale, the
 #   clip and the weight decay's relative weight do;
-# - one policy gradient clip of 0.5 over all agents' policies together (the reference: each agent's alone;
-#   algo.clip_per_agent=true, not yet the default until measured);
 # - the policies have no input BatchNorm (the reference's do), as DAMAC's, so MAAC and DAMAC differ only in
 #   the critic and the options below;
 # - "MAAC + lambda" (beta > 0) adds beta * lambda to the *normalised* rewards (normalise_rewards), so relative
@@ -37,6 +35,7 @@ input_norm: true        # reference: BatchNorm1d(affine=False) on the critic's i
 normalise_rewards: true # reference: rewards normalised per agent by the buffer's mean and std
 max_grad_norm: 0.5      # reference: policies' gradient clip
 critic_max_grad_norm: null  # null: reference's 10 * n_agents
-clip_per_agent: false   # ours: one policy clip norm over all agents; true: each agent's policy alone (reference)
+clip_per_agent: true    # reference: each agent's policy clipped alone (false: one norm over all agents'; at these
+                        # settings the clip never engages: with false, 3 seeds x 1000 episodes were identical)
 critic_weight_decay: 0.001  # reference: critic Adam weight_decay
 precision: fp32         # ours: fp32 | bf16 for the actor MLP (the attention critic stays float32)

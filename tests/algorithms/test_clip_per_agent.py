@@ -1,5 +1,5 @@
 """``algo.clip_per_agent``: each agent's network clipped on its own gradient norm, as maddpg-pytorch and MAAC
-clip their policies (MADDPG's default), against one norm over all agents (MAAC's and DAMAC's default)."""
+clip their policies (MADDPG's and MAAC's default), against one norm over all agents (DAMAC's default)."""
 from __future__ import annotations
 
 import math
@@ -53,6 +53,7 @@ def test_maacs_shared_critic_stays_clipped_as_a_whole():
 
 def test_the_default_is_the_references_and_one_shared_network_is_clipped_whole():
     assert MaddpgConfig().clip_per_agent is True  # maddpg-pytorch's; measured in benchmarks/RESULTS.md
+    assert MaacConfig().clip_per_agent is True  # MAAC's reference clips each policy alone too
     per_agent = build_algorithm(MaddpgConfig(hidden=8), N, OBS, A)
     assert per_agent._clip_actor_per_agent and per_agent._clip_critic_per_agent
     shared = build_algorithm(MaddpgConfig(hidden=8, share_params=True), N, OBS, A)  # no per-agent rows

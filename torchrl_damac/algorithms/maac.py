@@ -13,7 +13,8 @@ hyperparameters); what differs is the critic and a handful of details, each an o
   expectation, the entropy);
 * the ``1e-3 * mean(logits^2)`` regulariser on the policies' raw logits;
 * per-agent reward normalisation of every replay sample by the buffer's mean and std;
-* gradient clipping (critic ``10 * n_agents``, policies 0.5) and the critic's Adam weight decay 1e-3.
+* gradient clipping (critic ``10 * n_agents``, each agent's policy at 0.5 alone: ``clip_per_agent``) and the
+  critic's Adam weight decay 1e-3.
 
 Where we differ from the reference (``conf/algo/maac.yaml`` says each beside its key):
 
@@ -26,8 +27,6 @@ Where we differ from the reference (``conf/algo/maac.yaml`` says each beside its
 * the attention critic's shared parameters get the summed gradient of the agents' losses, where the
   reference scales it by ``1 / n``: Adam's step does not depend on that scale, the clip and the weight
   decay's relative weight do;
-* one gradient clip of 0.5 over all agents' policies together, where the reference clips each agent's
-  (``clip_per_agent=True``);
 * in "MAAC + lambda" the utility is added to the *normalised* rewards, so relative to the rewards' spread
   it weighs about 5x less than in DAMAC, which does not normalise.
 
@@ -57,6 +56,7 @@ class MaacConfig(DamacConfig):
     input_norm: bool = True
     normalise_rewards: bool = True
     max_grad_norm: Optional[float] = 0.5  # the policies' clip
+    clip_per_agent: bool = True  # each agent's policy alone, as the reference
     critic_max_grad_norm: Optional[float] = None  # None: 10 * n_agents, as MAAC
     critic_weight_decay: float = 1e-3
 
