@@ -124,3 +124,19 @@ def test_mann_whitney_with_a_single_run_cell_and_ties_enumerates_the_splits():
         exact = stats.PermutationMethod(n_resamples=np.inf)
         want = stats.mannwhitneyu(x, y, alternative="two-sided", method=exact).pvalue
         assert abs(_enumerated_u_p(np.array(x), np.array(y)) - want) < 1e-12
+
+
+def test_intervals_are_the_same_on_every_call_and_leave_numpy_alone():
+    """The bootstrap's resamples come from ``seed`` alone, not from whatever numpy's global generator holds
+    (arch draws from it too), and that generator is left where it was."""
+    from torchrl_damac.analysis.aggregate import central_interval, compare
+
+    x, y = np.arange(10.0), np.arange(10.0) + 3.0
+    first = compare(x, y, reps=300)
+    np.random.seed(123)
+    np.random.rand(17)
+    before = np.random.get_state()[1].copy()
+    again = compare(x, y, reps=300)
+    assert np.array_equal(np.random.get_state()[1], before)
+    assert (again.difference_low, again.probability_low) == (first.difference_low, first.probability_low)
+    assert central_interval({"x": x}, reps=300)["x"] == central_interval({"x": x}, reps=300)["x"]

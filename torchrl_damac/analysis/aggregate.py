@@ -57,11 +57,19 @@ def require_rliable():
 
 
 @contextmanager
-def _quiet_bootstrap():
-    """rliable hands arch a ``RandomState``, which arch >= 7 deprecates with a FutureWarning per call."""
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", category=FutureWarning, module=r"arch\..*")
-        yield
+def _quiet_bootstrap(seed: int):
+    """rliable's bootstrap, reproducible and quiet: rliable hands arch a ``RandomState``, which arch >= 7
+    deprecates (a FutureWarning per call) and does not draw from alone, the resamples also depend on numpy's
+    global generator; so that equal inputs and ``seed`` give equal intervals on every call, that generator
+    is seeded with ``seed`` for the call and restored after it."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", category=FutureWarning, module=r"arch\..*")
+            yield
+    finally:
+        np.random.set_state(state)
 
 
 def _as_scores(values) -> np.ndarray:
@@ -103,7 +111,7 @@ def central_interval(scores: Mapping[str, np.ndarray], reps: int = 2000, seed: i
         x = _as_scores(values)
         trims = x.shape[0] >= 4
         aggregate = metrics.aggregate_iqm if trims else metrics.aggregate_mean
-        with _quiet_bootstrap():
+        with _quiet_bootstrap(seed):
             point, interval = library.get_interval_estimates(
                 {key: x}, lambda s, f=aggregate: np.array([f(s)]), reps=reps,
                 confidence_interval_size=confidence, random_state=np.random.RandomState(seed))
@@ -114,7 +122,7 @@ def central_interval(scores: Mapping[str, np.ndarray], reps: int = 2000, seed: i
 
 def _interval(x: np.ndarray, y: np.ndarray, func, reps: int, seed: int, confidence: float):
     library, _ = require_rliable()
-    with _quiet_bootstrap():
+    with _quiet_bootstrap(seed):
         point, interval = library.get_interval_estimates(
             {"x,y": (x, y)}, func, reps=reps, confidence_interval_size=confidence,
             random_state=np.random.RandomState(seed))
