@@ -111,7 +111,7 @@ SCALES = {
         bootstrap_reps=100,
         overrides=("experiment=quick", "env.num_envs=2", "train.eval_every=2", "train.eval_episodes=2",
                    "train.heatmap_episodes=2", "train.batch_size=16", "train.buffer_size=1000",
-                   "train.steps_per_update=10", "train.checkpoint_every=2", "train.figures=rollout",
+                   "train.steps_per_update=10", "train.checkpoint_every=2", "train.figures=none",
                    *_QUIET)),
     # about four hours on two cores (2 runs at a time, one thread each; measured cost per run of about
     # 0.6 core-s per Bottleneck episode and 2.4 per Crossing Corridor episode, averaged over the methods):
@@ -330,11 +330,27 @@ def _figures(runs, out: Path) -> list[Path]:
             written.append(plot_heatmaps(get_scenario(scenario), positions, labels, out / figure,
                                          note=f"DAMAC, {len(damac)} seeds' greedy evaluation episodes "
                                               "together"))
-            gif = damac[0].path / "rollout.gif"
-            if gif.exists():
-                shutil.copyfile(gif, out / f"{scenario}.gif")
-                written.append(out / f"{scenario}.gif")
+            gif = _greedy_gif(damac[0].path, out / f"{scenario}.gif")
+            if gif is not None:
+                written.append(gif)
     return written
+
+
+def _greedy_gif(run_dir: Path, path: Path) -> Path | None:
+    """A greedy episode of the run in ``run_dir`` as a GIF at ``path``: its ``rollout.gif``, or one drawn
+    from its ``policy.pt`` (runs made with ``train.figures=none``); None if it has neither."""
+    if (run_dir / "rollout.gif").exists():
+        shutil.copyfile(run_dir / "rollout.gif", path)
+        return path
+    if not (run_dir / "policy.pt").exists():
+        return None
+    from torchrl_damac.train.evaluation import greedy_rollout, write_rollout_gif
+    from torchrl_damac.train.policy import load_policy, make_run_env, run_config
+
+    cfg = run_config(run_dir)
+    env = make_run_env(run_dir, num_envs=1)
+    data = greedy_rollout(env, load_policy(run_dir), env.base_env.scenario.max_steps, cfg.train.eval_seed)
+    return write_rollout_gif(env.base_env.scenario, data, path)
 
 
 def _heatmap_stages(runs) -> list:
