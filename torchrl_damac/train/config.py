@@ -91,9 +91,8 @@ class TrainConfig:
     # beats every earlier one of the run (the untrained policy's evaluation is not a candidate)
     keep_best: bool = False
     # each evaluation's first greedy episode as a video uint8 [1, T, 3, H, W] to the TorchRL logger
-    # (log_video "eval/rollout" at step = episode); off: drawing it made the Quick start's evaluation 3.1x
-    # as long (+3.2 s on one CPU thread), and logger=csv stores 28 MiB per evaluation
-    # (python -m benchmarks.eval_video_cost)
+    # (log_video "eval/rollout" at step = episode); off: drawing it makes the Quick start's evaluation about
+    # 3x as long, and logger=csv stores 28 MiB per evaluation (python -m benchmarks.eval_video_cost)
     log_video: bool = False
     # Trainer callbacks, dotted paths of classes instantiated without arguments (my_pkg.MyCallback), in order
     # (torchrl_damac/train/callbacks.py: the hooks and the metrics a callback adds to train.csv / eval.csv)
