@@ -12,7 +12,7 @@ matplotlib), so both ``envs`` and ``domain`` may use it. Marks drawn over the ma
 from __future__ import annotations
 
 from matplotlib.lines import Line2D
-from matplotlib.patches import Patch, Rectangle
+from matplotlib.patches import Patch, Polygon, Rectangle
 
 from .scenario import Scenario
 
@@ -48,7 +48,9 @@ def draw_scenario(ax, scenario: Scenario, *, areas: str | None = "filled", floor
 
     Args:
         ax: a matplotlib ``Axes``; its limits become the world's bounds and its aspect equal.
-        scenario: the map to draw.
+        scenario: the map to draw: a :class:`~torchrl_damac.scenario.Scenario`, or anything with its
+            ``bounds``, ``wall_boxes`` and ``routes`` (and optionally ``wall_segments``, walls of any
+            direction: :class:`~torchrl_damac.integrations.vmas_task.VmasTask`).
         areas: ``"filled"``, ``"outline"`` or ``None``.
         floor: paint the bounds in :data:`FLOOR_COLOUR`; ``False`` where an image (counts, lambda) drawn
             with ``zorder`` 0 or 1 is the floor.
@@ -84,6 +86,9 @@ def draw_scenario(ax, scenario: Scenario, *, areas: str | None = "filled", floor
                                   zorder=_OUTLINE))
     for box in scenario.wall_boxes:
         ax.add_patch(_box(box, facecolor=WALL_COLOUR, edgecolor="none", zorder=_WALLS))
+    for segment in getattr(scenario, "wall_segments", ()):  # walls of any direction (a VMAS task's)
+        ax.add_patch(Polygon(segment.corners(), closed=True, facecolor=WALL_COLOUR, edgecolor="none",
+                             zorder=_WALLS))
     x0, y0, x1, y1 = scenario.bounds
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)

@@ -84,8 +84,9 @@ def plot_heatmaps(scenario: Scenario, positions: Sequence[np.ndarray], labels: S
         ax.set_title(label, fontsize=8)
     fig.colorbar(image, ax=axes[0].tolist(), shrink=0.85, pad=0.02).set_label(
         "visits per cell (log scale)", fontsize=7)
-    axes[0][0].legend(handles=legend_handles("outline", wall=False), loc="lower left", fontsize=6,
-                      framealpha=0.8)
+    if scenario.routes:  # a VMAS task has no spawn or goal areas to outline
+        axes[0][0].legend(handles=legend_handles("outline", wall=False), loc="lower left", fontsize=6,
+                          framealpha=0.8)
     title = f"{scenario.name}: agent positions in greedy evaluation episodes"
     fig.suptitle(title + (f"\n{note}" if note else ""), fontsize=9)
     fig.savefig(path, dpi=120, bbox_inches="tight")

@@ -100,7 +100,8 @@ class WallMapLambda(Transform):
         self._options = dict(resolution=resolution, connectivity=connectivity, solver=solver,
                              max_table_entries=max_table_entries, floor=floor)
         self.fields: list[LambdaField] = []
-        self.add_layout(as_wall_map(wall_map))
+        # a Scenario stays one: its field checks its routes and shares the cached table of its envs
+        self.add_layout(wall_map if isinstance(wall_map, Scenario) else as_wall_map(wall_map))
 
     @property
     def out_key(self) -> NestedKey:
@@ -116,7 +117,7 @@ class WallMapLambda(Transform):
         return self.field.floor
 
     # ------------------------------------------------------------------ layouts
-    def add_layout(self, wall_map: WallMap) -> int:
+    def add_layout(self, wall_map: WallMap | Scenario) -> int:
         """Compute the lambda table of another layout on the same grid; returns its layout index.
 
         Raises:
@@ -137,8 +138,10 @@ class WallMapLambda(Transform):
         n_free = torch.tensor([f.grid.n_free for f in self.fields], dtype=torch.int64)
         device = self.lambda_tables.device if hasattr(self, "lambda_tables") else None
         # every layout's [n_free, n_free] table, flattened one after the other
-        self.register_buffer("lambda_tables", torch.cat(
-            [torch.from_numpy(f.lambda_table).reshape(-1) for f in self.fields]).to(device))
+        tables = [torch.from_numpy(f.lambda_table).reshape(-1) for f in self.fields]
+        # one layout: a view of the field's cached table, shared by every env of the map (no copy)
+        table = tables[0] if len(tables) == 1 else torch.cat(tables)
+        self.register_buffer("lambda_tables", table.to(device))
         self.register_buffer("table_offsets", torch.cat(
             [torch.zeros(1, dtype=torch.int64), (n_free ** 2).cumsum(0)[:-1]]).to(device))
         self.register_buffer("n_free", n_free.to(device))  # [K]

@@ -9,11 +9,11 @@ import math
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
-from torchrl.data import Bounded, Composite
 from torchrl.envs.transforms import Transform
 
 from ..scenario import Scenario, get_scenario
-from .fields import DEFAULT_MAX_TABLE_ENTRIES, GridIndex, LambdaField, Solver, lookup_lambda
+from .fields import DEFAULT_MAX_TABLE_ENTRIES, Solver
+from .map_lambda import WallMapLambda
 
 __all__ = ["AStarLambda", "LambdaRewardShaping"]
 
@@ -22,7 +22,7 @@ def _as_key(key: NestedKey) -> NestedKey:
     return key if isinstance(key, str) else tuple(key)
 
 
-class AStarLambda(Transform):
+class AStarLambda(WallMapLambda):
     """The A* utility lambda of DAMAC (paper Algorithm 2) as an observation transform.
 
     For each agent, lambda is the normalised shortest-path cost from the grid cell of its position
@@ -85,26 +85,22 @@ class AStarLambda(Transform):
         max_table_entries: int = DEFAULT_MAX_TABLE_ENTRIES,
         floor: float = 0.5,
     ):
-        position_key, goal_key, out_key = _as_key(position_key), _as_key(goal_key), _as_key(out_key)
-        super().__init__(in_keys=[position_key, goal_key], out_keys=[out_key])
-        self.field = LambdaField(get_scenario(scenario), resolution, connectivity, solver, max_table_entries,
-                                 floor)
-        self.register_buffer("lambda_table", torch.from_numpy(self.field.lambda_table))  # [n_free, n_free]
-        index = GridIndex.from_grid(self.field.grid)
-        self._grid_geometry = index[:-1]  # (x0, y0, resolution, nx, ny)
-        self.register_buffer("nearest_free", index.nearest_free)  # [ny * nx]
+        # the field of the Scenario itself (not of its WallMap): its routes are checked, and every env and
+        # figure of the scenario shares one cached table
+        super().__init__(get_scenario(scenario), resolution, connectivity, solver, position_key=position_key,
+                         goal_key=goal_key, out_key=out_key, max_table_entries=max_table_entries, floor=floor)
+
+    @property
+    def lambda_table(self) -> torch.Tensor:
+        """The ``[n_free, n_free]`` table, ``lambda_table[g, p]`` (a view of the field's, not a copy)."""
+        n = int(self.n_free[0])
+        return self.lambda_tables[: n * n].view(n, n)
 
     def set_container(self, container) -> None:
         """TorchRL's, then a check that the env's scenario (``env.scenario``, if it has one) has the layout
         this transform's lambda table was computed for: another layout would get wrong values silently."""
         super().set_container(container)
-        try:
-            env = self.container
-        except ValueError:  # in a Compose not yet in an env: checked when the Compose is put in one
-            return
-        while env is not None and getattr(env, "base_env", env) is not env:
-            env = env.base_env
-        theirs = getattr(env, "scenario", None)
+        theirs = getattr(self.base_env(), "scenario", None)
         if isinstance(theirs, Scenario):
             self.check_scenario(theirs)
 
@@ -126,53 +122,9 @@ class AStarLambda(Transform):
                 "values there; build it from the env's scenario: AStarLambda(env.scenario, ...)"
             )
 
-    @property
-    def position_key(self) -> NestedKey:
-        return self.in_keys[0]
-
-    @property
-    def goal_key(self) -> NestedKey:
-        return self.in_keys[1]
-
-    @property
-    def out_key(self) -> NestedKey:
-        return self.out_keys[0]
-
-    def lookup(self, position: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        """Lambda ``[*B, n]`` for positions and goals ``[*B, n, 2]``, on their device and in their dtype."""
-        if position.shape != goal.shape or position.shape[-1:] != (2,):
-            raise ValueError(
-                f"positions and goals must both have shape [*B, n, 2], got {list(position.shape)} and "
-                f"{list(goal.shape)}"
-            )
-        table, nearest = self.lambda_table, self.nearest_free
-        if table.device != position.device:  # e.g. replay-buffer data on another device
-            table, nearest = table.to(position.device), nearest.to(position.device)
-        index = GridIndex(*self._grid_geometry, nearest)
-        return lookup_lambda(position, goal, table, index).to(position.dtype)
-
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        lam = self.lookup(next_tensordict.get(self.position_key), next_tensordict.get(self.goal_key))
-        next_tensordict.set(self.out_key, lam.unsqueeze(-1))
-        return next_tensordict
-
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        # the scenario's goal areas were checked free when the field was built (check_routes)
         return self._call(tensordict_reset)
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        """Write lambda at the root and, when present, under ``"next"`` (replay-buffer data)."""
-        self._call(tensordict)
-        if "next" in tensordict.keys():
-            self._call(tensordict.get("next"))
-        return tensordict
-
-    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
-        position = observation_spec[self.position_key]
-        observation_spec[self.out_key] = Bounded(  # lambda in [floor, 1]: floor at the largest path cost
-            low=float(self.field.floor), high=1.0, shape=(*position.shape[:-1], 1), dtype=position.dtype,
-            device=position.device,
-        )
-        return observation_spec
 
 
 class LambdaRewardShaping(Transform):

@@ -59,6 +59,20 @@ def _draw_labels(frames: np.ndarray, labels) -> None:
         frame[...] = np.asarray(image)
 
 
+def _segment_mask(segments, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Pixels ``[H, W]`` (centres ``xs [W]``, ``ys [H]``) inside any rotated wall: within half its length
+    along its direction and half its thickness across it."""
+    mask = np.zeros((len(ys), len(xs)), dtype=bool)
+    if not segments:
+        return mask
+    px, py = np.meshgrid(xs, ys)  # [H, W]
+    for seg in segments:  # a map has a few walls; the pixels are one array operation each
+        c, s = np.cos(seg.rotation), np.sin(seg.rotation)
+        dx, dy = px - seg.centre[0], py - seg.centre[1]
+        mask |= (np.abs(dx * c + dy * s) <= seg.length / 2) & (np.abs(-dx * s + dy * c) <= seg.thickness / 2)
+    return mask
+
+
 def render_frames(scenario: Scenario, pos: np.ndarray, goal: np.ndarray, pixels_per_unit: int = 64,
                   labels=None) -> np.ndarray:
     """Frames ``uint8 [B, H, W, 3]`` for agent positions and goals ``[B, n, 2]`` (world coordinates), with
@@ -74,6 +88,7 @@ def render_frames(scenario: Scenario, pos: np.ndarray, goal: np.ndarray, pixels_
     in_x = (xs[None, :] >= walls[:, 0:1]) & (xs[None, :] <= walls[:, 2:3])  # [Wl, W]
     in_y = (ys[None, :] >= walls[:, 1:2]) & (ys[None, :] <= walls[:, 3:4])  # [Wl, H]
     wall_mask = (in_y[:, :, None] & in_x[:, None, :]).any(0)
+    wall_mask |= _segment_mask(getattr(scenario, "wall_segments", ()), xs, ys)
     frame[wall_mask] = _WALL
     frames = np.broadcast_to(frame, (B, H, W, 3)).copy()
     colours = AGENT_COLOURS[np.arange(n) % len(AGENT_COLOURS)]  # [n, 3]

@@ -45,6 +45,7 @@ import numpy as np
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
+from torchrl.data import Unbounded
 
 from ..domain.fields import DEFAULT_MAX_TABLE_ENTRIES, Solver
 from ..domain.map_lambda import WallMapLambda
@@ -242,6 +243,9 @@ class VmasLambda(WallMapLambda):
             :class:`~torchrl_damac.domain.transforms.AStarLambda`.
         out_key: default ``(group, "lambda")``.
         max_layouts: refuse to hold more distinct wall layouts (each has its own table).
+        write_positions: also write the agents' positions and goals, ``(group, "position")`` and
+            ``(group, "goal")`` ``[B, n, 2]`` (what the training app's evaluation, heatmaps and GIFs read,
+            as our own envs write them).
 
     Raises:
         ValueError: an unknown group, agents without a goal, a goal inside a wall, more than
@@ -264,6 +268,7 @@ class VmasLambda(WallMapLambda):
         max_table_entries: int = DEFAULT_MAX_TABLE_ENTRIES,
         floor: float = 0.5,
         max_layouts: int = 64,
+        write_positions: bool = False,
     ):
         simulator = _simulator(env)
         world, scenario = simulator.world, _scenario_name(env)
@@ -301,6 +306,8 @@ class VmasLambda(WallMapLambda):
         self.in_keys = []  # read from the simulator, not from the tensordict
         self.group, self.goal_attr, self.scenario_name = group, goal_attr, scenario
         self.max_layouts = max_layouts
+        self.write_positions = bool(write_positions)
+        self.position_key, self.goal_key = (group, "position"), (group, "goal")
         self._agents, self._walls, self._world = agents, walls, world
         # layout 0 is the first distinct one's; the others are computed by refresh_layouts
         self._layouts: dict[tuple, int] = {tuple(_wall_state(world, walls)[first_env[0]].cpu().tolist()): 0}
@@ -347,9 +354,26 @@ class VmasLambda(WallMapLambda):
     def layout_of(self, tensordict: TensorDictBase) -> torch.Tensor:
         return self.env_layout
 
+    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
+        position, goal = self.read_positions(next_tensordict)
+        next_tensordict.set(self.out_key, self.lookup(position, goal, self.env_layout).unsqueeze(-1))
+        if self.write_positions:  # fresh tensors (torch.stack), not views of the simulator's state
+            next_tensordict.set(self.position_key, position)
+            next_tensordict.set(self.goal_key, goal)
+        return next_tensordict
+
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         self.refresh_layouts()
         return super()._reset(tensordict, tensordict_reset)
+
+    def transform_observation_spec(self, observation_spec):
+        observation_spec = super().transform_observation_spec(observation_spec)
+        if self.write_positions:
+            like = observation_spec[self.shape_key]
+            for key in (self.position_key, self.goal_key):
+                observation_spec[key] = Unbounded(shape=(*like.shape[:-1], 2), dtype=torch.float32,
+                                                  device=like.device)
+        return observation_spec
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         raise RuntimeError(

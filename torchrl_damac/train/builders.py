@@ -7,10 +7,12 @@ from pathlib import Path
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
 from ..envs import make_env
+from ..envs.navigation import NavigationEnv
 from ..scenario import REQUIRED_SETTINGS, SCENARIOS, Scenario, parse_map
-from .config import CUSTOM, RunConfig
+from .config import CUSTOM, VMAS, RunConfig
 
-__all__ = ["build_env", "build_buffer", "build_scenario", "scenario_overrides"]
+__all__ = ["build_env", "build_buffer", "build_scenario", "env_snapshot", "is_vmas", "restore_env",
+           "scenario_of", "scenario_overrides"]
 
 #: the ``env.*`` keys that override a map file's header (``None``: the header's value)
 MAP_KEYS = ("n_agents", "max_steps", "routes", "agent_radius", "cell_size")
@@ -76,8 +78,17 @@ def build_scenario(cfg: RunConfig) -> Scenario:
 
 
 def build_env(cfg: RunConfig, num_envs: int, seed: int):
-    """The batched scenario env with the lambda transform (always on: beta = 0 still logs lambda)."""
+    """The batched scenario env with the lambda transform (always on: beta = 0 still logs lambda): one of
+    our scenarios, or with ``env.name=vmas`` the VMAS scenario ``env.scenario``
+    (:func:`~torchrl_damac.integrations.vmas_task.make_vmas_task_env`)."""
     lambda_kwargs = {"connectivity": cfg.env.lambda_connectivity, "floor": cfg.env.lambda_floor}
+    if cfg.env.name == VMAS:
+        from ..integrations.vmas_task import make_vmas_task_env
+
+        return make_vmas_task_env(
+            cfg.env.scenario, num_envs, max_steps=cfg.env.max_steps, seed=seed, device=cfg.device,
+            scenario_kwargs=dict(cfg.env.scenario_kwargs),
+            lambda_kwargs={**lambda_kwargs, "cell_size": cfg.env.lambda_resolution})
     if cfg.env.lambda_resolution is not None:
         lambda_kwargs["resolution"] = cfg.env.lambda_resolution
     return make_env(
@@ -85,6 +96,33 @@ def build_env(cfg: RunConfig, num_envs: int, seed: int):
         lambda_kwargs=lambda_kwargs, integrator=cfg.env.integrator, compile_step=cfg.env.compile_step,
         separate_spawns=cfg.env.separate_spawns,
     )
+
+
+def is_vmas(env) -> bool:
+    """Whether ``env`` (a run's env, :func:`build_env`) runs a VMAS scenario rather than one of ours."""
+    return not isinstance(env.base_env, NavigationEnv)
+
+
+def scenario_of(env):
+    """What a run reads of its env's task: our :class:`Scenario`, or a VMAS scenario's
+    :class:`~torchrl_damac.integrations.vmas_task.VmasTask` (agent count, episode length, radii, walls)."""
+    if not is_vmas(env):
+        return env.base_env.scenario
+    from ..integrations.vmas_task import vmas_task
+
+    return vmas_task(env)
+
+
+def env_snapshot(env):
+    """The env's state for an exact resume (our envs' generator and episodes), or ``None`` for VMAS, whose
+    simulator state a checkpoint does not hold (a resumed VMAS run draws new episodes)."""
+    return None if is_vmas(env) else env.base_env.snapshot()
+
+
+def restore_env(env, state) -> None:
+    """Undo :func:`env_snapshot` (nothing to restore for VMAS)."""
+    if state is not None and not is_vmas(env):
+        env.base_env.restore(state)
 
 
 def build_buffer(cfg: RunConfig) -> TensorDictReplayBuffer:

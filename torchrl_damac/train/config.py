@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import List, Optional
+from typing import Any, Dict, List, Optional
 
 import torch
 
@@ -27,6 +27,13 @@ __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig"
            "LOGGER_EXTRAS", "check_runnable", "register_configs", "run_schema", "to_run_config"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
+#: ``env.name`` of a VMAS scenario (``env.scenario``), trained through TorchRL's ``VmasEnv``
+VMAS = "vmas"
+#: the env keys of our own scenarios' maps and physics, and the value that leaves them alone: with env=vmas
+#: another value is an error (VMAS has its own map and physics)
+OWN_SCENARIO_KEYS = {"map_file": None, "routes": None, "n_agents": None, "agent_radius": None,
+                     "cell_size": None, "integrator": "velocity_first", "compile_step": False,
+                     "separate_spawns": True}
 #: train.figures: which figures a run writes at its end
 FIGURES = ("all", "rollout", "none")
 #: logger.backend values that need an optional extra: the module they import and the extra that installs it
@@ -62,6 +69,9 @@ class EnvConfig:
     routes: Optional[List[List[str]]] = None
     agent_radius: Optional[float] = None  # None keeps the map's (0.075 in the paper's maps)
     cell_size: Optional[float] = None  # None keeps the map's (0.25 in the paper's maps)
+    # env=vmas: a VMAS scenario (the vmas extra), its own options, and no map file
+    scenario: Optional[str] = None  # give_way | passage | multi_give_way | ... (only with env.name=vmas)
+    scenario_kwargs: Dict[str, Any] = field(default_factory=dict)  # VMAS's scenario options (**kwargs)
 
 
 @dataclass
@@ -134,10 +144,18 @@ class RunConfig:
             raise ValueError(f"config {key}={value!r} is not allowed: {allowed}")
 
         e, a, t, lg = self.env, self.algo, self.train, self.logger
-        if e.name != CUSTOM and e.name not in SCENARIOS:
-            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), or "
-                f"{CUSTOM} with env.map_file=PATH (a map file of your own)")
-        if e.name != CUSTOM and e.map_file is not None:
+        if e.name not in (CUSTOM, VMAS) and e.name not in SCENARIOS:
+            bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), "
+                f"{CUSTOM} with env.map_file=PATH (a map file of your own), or {VMAS} with "
+                "env.scenario=NAME (a VMAS scenario)")
+        if e.name != VMAS and (e.scenario is not None or e.scenario_kwargs):
+            key, value = ("env.scenario", e.scenario) if e.scenario is not None else (
+                "env.scenario_kwargs", dict(e.scenario_kwargs))
+            bad(key, value, f"only read with env.name={VMAS} (a VMAS scenario), and env.name={e.name} is "
+                "one of ours; give env=vmas env.scenario=NAME, or leave it out")
+        if e.name == VMAS:
+            self._validate_vmas(bad)
+        elif e.name != CUSTOM and e.map_file is not None:
             bad("env.map_file", e.map_file, f"only read with env.name={CUSTOM}, and env.name={e.name} is a "
                 f"map of the package; give one map: env={e.name} or env.map_file={e.map_file} (alone)")
         if e.agent_radius is not None and not e.agent_radius > 0:
@@ -216,8 +234,35 @@ class RunConfig:
             bad("device", self.device, "cpu, cuda[:k] or mps")
         if device.type == "mps" and not torch.backends.mps.is_available():
             bad("device", self.device, "MPS is not available here; use device=cpu")
-        self._validate_scenario()
+        if e.name != VMAS:
+            self._validate_scenario()
         return self
+
+    def _validate_vmas(self, bad) -> None:
+        """env=vmas: a scenario name, an episode length, none of our maps' or physics' keys (VMAS's own map
+        and physics run), and batches that end with the episodes. Whether VMAS is installed and knows the
+        scenario is :func:`check_runnable`'s (a finished run is read where VMAS may be missing)."""
+        e = self.env
+        if not isinstance(e.scenario, str) or not e.scenario:
+            bad("env.scenario", e.scenario, f"env.name={VMAS} needs a VMAS scenario's name, e.g. "
+                "env.scenario=give_way (or passage, multi_give_way...)")
+        if e.max_steps is None:
+            bad("env.max_steps", None, f"env.name={VMAS} needs an episode length (VMAS's episodes have none "
+                "of their own), e.g. env.max_steps=200")
+        for key, leave in OWN_SCENARIO_KEYS.items():
+            if getattr(e, key) != leave:
+                bad(f"env.{key}", getattr(e, key), f"not read with env.name={VMAS} (the VMAS scenario has "
+                    f"its own map, agents and physics; its options go in env.scenario_kwargs); leave it at "
+                    f"{leave}")
+        if e.lambda_resolution is not None and not (math.isfinite(e.lambda_resolution)
+                                                    and e.lambda_resolution > 0):
+            bad("env.lambda_resolution", e.lambda_resolution, "must be a finite number > 0 (lambda's grid "
+                "cell side, world units) or null (one agent diameter)")
+        steps = self.train.steps_per_batch
+        if steps is not None and e.max_steps % steps:
+            divisors = [d for d in range(1, min(e.max_steps, 50) + 1) if e.max_steps % d == 0]
+            bad("train.steps_per_batch", steps, f"it must divide the episode length env.max_steps="
+                f"{e.max_steps} (so that episodes end on batch ends); divisors are {divisors}, or null")
 
     def _validate_scenario(self) -> None:
         """Build the scenario and its lambda field once: a bad map, area letter, unreachable goal or
@@ -281,6 +326,18 @@ def check_runnable(cfg: RunConfig) -> None:
         raise ValueError(f"config train.log_video=true with logger.backend={backend!r} needs the {needs} "
                          f"package (TorchRL's {backend} logger encodes the video with it), which is not "
                          f"installed: pip install {needs}, or logger=csv")
+    if cfg.env.name == VMAS:  # VMAS installed, and the scenario one of its own
+        from ..integrations.vmas import INSTALL_HINT
+
+        if not _installed("vmas"):
+            raise ValueError(f"config env.name={VMAS!r} needs the vmas package, which is not installed: "
+                             f"{INSTALL_HINT}")
+        from torchrl.envs.libs.vmas import VmasEnv
+
+        known = sorted(VmasEnv.available_envs)
+        if cfg.env.scenario not in known:
+            raise ValueError(f"config env.scenario={cfg.env.scenario!r} is not allowed: VMAS's scenarios are "
+                             f"{known}")
     from .callbacks import resolve_callback
 
     for path in cfg.train.callbacks:

@@ -53,6 +53,7 @@ def evaluate_run(run, out=None, episodes: int | None = None, seed: int | None = 
 
     from ..analysis.plots import plot_heatmaps
     from .evaluation import evaluation_summary, heatmap_positions, write_rollout_gif
+    from .builders import scenario_of
     from .policy import policy_source, load_policy, make_run_env, run_config
 
     run = Path(run)
@@ -65,7 +66,7 @@ def evaluate_run(run, out=None, episodes: int | None = None, seed: int | None = 
     env_overrides = dict(env_overrides or {})
     env = make_run_env(source, num_envs=episodes, seed=seed, **env_overrides)
     policy = load_policy(source, replica=replica)
-    scenario = env.base_env.scenario
+    scenario = scenario_of(env)
     out = Path(out) if out is not None else (run if run.is_dir() else run.parent) / "evaluation"
     out.mkdir(parents=True, exist_ok=True)
     env.set_seed(seed)

@@ -22,9 +22,15 @@ EVAL_EPISODE_COLUMNS = ("episode", "env_steps", "eval_episode", "return", "succe
 
 @torch.no_grad()
 def greedy_rollout(env, policy, steps: int, seed: int) -> TensorDictBase:
-    """One greedy (argmax) episode per evaluation env from the fixed ``seed``: a ``[E, steps]`` rollout."""
-    env.set_seed(seed)
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
+    """One greedy (argmax) episode per evaluation env from the fixed ``seed``: a ``[E, steps]`` rollout.
+
+    Our envs draw from their own generator; a VMAS env's ``set_seed`` seeds torch's global one, which the
+    training run also draws from, so there the evaluation runs on a fork of it and leaves it as it was
+    (else every evaluation would restart the training stream at ``seed``)."""
+    from .builders import is_vmas
+
+    with torch.random.fork_rng(enabled=is_vmas(env)), set_exploration_type(ExplorationType.DETERMINISTIC):
+        env.set_seed(seed)
         return env.rollout(steps, policy, break_when_any_done=False)
 
 

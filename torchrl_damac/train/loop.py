@@ -52,7 +52,7 @@ from ..analysis.plots import heatmap_stages, plot_heatmaps, plot_reward_curve
 from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS
 from ..replica_layout import ReplicaLayout
-from .builders import build_env
+from .builders import build_env, env_snapshot, is_vmas, restore_env, scenario_of
 from .callbacks import CallbackHub, adopt_header, build_callbacks
 from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, buffer_state,
                           drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
@@ -119,8 +119,10 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.env = build_env(cfg, R * cfg.env.num_envs, seed=cfg.seed)  # replica-major rollouts
         self.eval_env = build_env(cfg, R * t.eval_episodes, seed=t.eval_seed)
-        self.eval_env.base_env.repeat_episodes = R  # every replica on the single run's evaluation episodes
-        self.scenario = self.env.base_env.scenario
+        if not is_vmas(self.eval_env):  # every replica on the single run's evaluation episodes (VMAS draws
+            self.eval_env.base_env.repeat_episodes = R  # them from torch's generator: integrations/vmas_task)
+        #: our Scenario, or a VMAS task's description (the same attributes)
+        self.scenario = scenario_of(self.env)
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
         n_actions = self.env.full_action_spec_unbatched["agents", "action"].space.n
         sizes = self._sizes = (self.scenario.n_agents, spec.shape[-1], n_actions, cfg.device)
@@ -279,7 +281,7 @@ class Trainer:
             "loss": algo_state["loss"],
             "optimisers": algo_state["optimisers"],
             "algorithm": algo_state["extra"],
-            "env": self.env.base_env.snapshot(),
+            "env": env_snapshot(self.env),
             **accounting_state(self.records),
             "torch_rng": torch.get_rng_state(),
             "buffer": buffer_state(self.buffer) if with_buffer and self.cfg.train.checkpoint_buffer else None,
@@ -335,7 +337,7 @@ class Trainer:
                                         "extra": state.get("algorithm")})
         self.counters = dict(state["counters"])
         self.algorithm.set_env_steps(self.counters["env_steps"])
-        self.env.base_env.restore(state["env"])
+        restore_env(self.env, state["env"])
         load_accounting_state(self.records, state)
         if self.buffer is not None:
             restore_buffer(self.buffer, state["buffer"])

@@ -12,12 +12,13 @@
 ::
 
     from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from torchrl_damac.train.builders import scenario_of
     from torchrl_damac.train.policy import load_policy, make_run_env
 
     policy = load_policy("outputs/bottleneck/damac_beta2.0/seed0/2026-12-18_10-00-00")
     env = make_run_env("outputs/bottleneck/damac_beta2.0/seed0/2026-12-18_10-00-00", num_envs=4)
     with set_exploration_type(ExplorationType.DETERMINISTIC):  # greedy; RANDOM samples the policy
-        episodes = env.rollout(env.base_env.scenario.max_steps, policy, break_when_any_done=False)
+        episodes = env.rollout(scenario_of(env).max_steps, policy, break_when_any_done=False)
 """
 from __future__ import annotations
 
@@ -92,12 +93,12 @@ def policy_source(path: Path) -> Path:
 def _build_algorithm(cfg, replicas: int = 1):
     """The untrained algorithm of ``cfg`` (its sizes read from the scenario's env, one rollout)."""
     from ..algorithms import build_algorithm
-    from .builders import build_env
+    from .builders import build_env, scenario_of
 
     env = build_env(cfg, 1, seed=cfg.seed)
     n_obs = env.full_observation_spec_unbatched["agents", "observation"].shape[-1]
     n_actions = env.full_action_spec_unbatched["agents", "action"].space.n
-    return build_algorithm(cfg.algo, env.base_env.scenario.n_agents, n_obs, n_actions, cfg.device,
+    return build_algorithm(cfg.algo, scenario_of(env).n_agents, n_obs, n_actions, cfg.device,
                            replicas=replicas)
 
 

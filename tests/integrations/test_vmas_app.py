@@ -1,0 +1,162 @@
+"""VMAS from the training app: ``damac-train env=vmas env.scenario=give_way`` trains any algorithm with or
+without lambda, evaluates greedily with VMAS's own success test, draws the task's walls in its figures, and
+refuses what it cannot run with an error that names the key."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+from test_app import compose_cfg, read_rows  # noqa: E402
+
+from torchrl_damac.train.app import run, to_run_config  # noqa: E402
+from torchrl_damac.train.config import check_runnable  # noqa: E402
+
+VMAS = ["env=vmas", "env.scenario=give_way"]
+TINY = ["train.episodes=8", "train.eval_every=4", "train.checkpoint_every=4", "train.batch_size=32",
+        "train.buffer_size=2000", "train.eval_episodes=2", "train.progress=false", "env.num_envs=4",
+        "env.max_steps=20", "train.steps_per_batch=10", "train.steps_per_update=10", "logger=csv"]
+
+
+def test_env_vmas_composes_with_its_defaults():
+    cfg = to_run_config(compose_cfg(VMAS))
+    assert (cfg.env.name, cfg.env.scenario, cfg.env.max_steps, dict(cfg.env.scenario_kwargs)) == (
+        "vmas", "give_way", 200, {})
+    kwargs = to_run_config(compose_cfg([*VMAS, "+env.scenario_kwargs.obs_noise=0.01"])).env.scenario_kwargs
+    assert dict(kwargs) == {"obs_noise": 0.01}
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["env.map_file=docs/maps/two_doors.txt"], r"env.map_file='docs/maps/two_doors.txt' is not allowed: not "
+                                               r"read with env.name=vmas"),
+    (["env.agent_radius=0.1"], r"env.agent_radius=0.1 is not allowed: not read with env.name=vmas"),
+    (["env.integrator=position_first"], r"env.integrator='position_first' is not allowed"),
+    (["env.max_steps=null"], r"env.max_steps=None is not allowed: env.name=vmas needs an episode length"),
+    (["env.scenario=null"], r"env.scenario=None is not allowed: env.name=vmas needs a VMAS scenario"),
+    (["env.max_steps=30", "train.steps_per_batch=7"],
+     r"train.steps_per_batch=7 is not allowed: it must divide"),
+])
+def test_bad_vmas_keys_are_named(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        to_run_config(compose_cfg([*VMAS, *overrides]))
+
+
+def test_a_vmas_key_with_our_scenario_is_refused():
+    with pytest.raises(ValueError,
+                       match=r"env.scenario='give_way' is not allowed: only read with env.name=vmas"):
+        to_run_config(compose_cfg(["env=bottleneck", "env.scenario=give_way"]))
+
+
+def test_an_unknown_vmas_scenario_lists_vmass_scenarios():
+    pytest.importorskip("vmas")
+    cfg = to_run_config(compose_cfg([*VMAS[:1], "env.scenario=giveway"]))
+    with pytest.raises(ValueError, match=r"env.scenario='giveway' is not allowed: VMAS's scenarios are \[.*"
+                                         r"'give_way'"):
+        check_runnable(cfg)
+
+
+def test_without_vmas_the_error_says_what_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "vmas", None)  # an import of vmas now fails
+    cfg = to_run_config(compose_cfg(VMAS))  # a finished VMAS run's config still reads
+    with pytest.raises(ValueError, match=r'needs the vmas package, which is not installed: pip install '
+                                         r'"torchrl_damac\[vmas\]"'):
+        check_runnable(cfg)
+
+
+@pytest.mark.slow  # trains through the app on VMAS
+@pytest.mark.parametrize("method, beta", [("damac", 1.0), ("mappo", 1.0), ("maddpg", 0.0)])
+def test_any_algorithm_trains_on_give_way_from_the_app(tmp_path, method, beta):
+    pytest.importorskip("vmas")
+    cfg = to_run_config(compose_cfg([*VMAS, f"method={method}", f"algo.beta={beta}", *TINY]))
+    run(cfg, tmp_path)
+    train, evals = read_rows(tmp_path / "train.csv"), read_rows(tmp_path / "eval.csv")
+    assert len(train) == 8 and [int(r["episode"]) for r in evals] == [0, 4, 8]
+    assert all(0.5 <= float(r["lambda"]) <= 1 for r in train)  # lambda from VMAS's walls, every episode
+    assert all(float(r["success"]) in (0.0, 0.5, 1.0) for r in evals)  # 2 agents at their goals or not
+    if method != "mappo":
+        assert int(train[-1]["updates"]) > 0  # the off-policy methods updated
+    for name in ("reward_curve.png", "heatmaps.png", "rollout.gif", "policy.pt", "finished.json"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert json.loads((tmp_path / "finished.json").read_text())["episodes"] == 8
+
+
+@pytest.mark.slow
+def test_a_vmas_run_evaluates_after_training_and_resumes(tmp_path):
+    pytest.importorskip("vmas")
+    from torchrl_damac.train.evaluate import evaluate_run
+    from torchrl_damac.train.resume import resumed_config
+
+    cfg = to_run_config(compose_cfg([*VMAS, "method=damac", *TINY]))
+    run(cfg, tmp_path / "first")
+    metrics = evaluate_run(tmp_path / "first", episodes=3, out=tmp_path / "eval")
+    assert metrics["scenario"] == "give_way" and metrics["episodes"] == 3
+    assert (tmp_path / "eval" / "heatmap.png").stat().st_size > 0
+    # more episodes from the checkpoint: the networks, buffer and counters go on (the simulator's episodes
+    # are new draws: a checkpoint holds no VMAS state)
+    run(resumed_config(str(tmp_path / "first"), ["train.episodes=12"]), tmp_path / "unused")
+    assert [int(r["episode"]) for r in read_rows(tmp_path / "first" / "eval.csv")] == [0, 4, 8, 12]
+
+
+def test_evaluation_leaves_the_training_generator_alone():
+    """VMAS's set_seed seeds torch's global generator; a greedy evaluation must not restart the training
+    stream there."""
+    pytest.importorskip("vmas")
+    from torchrl_damac.train.builders import build_env
+    from torchrl_damac.train.evaluation import greedy_rollout
+
+    cfg = to_run_config(compose_cfg([*VMAS, *TINY]))
+    env = build_env(cfg, 2, seed=0)
+    n = env.full_action_spec_unbatched["agents", "action"].space.n
+
+    def policy(td):
+        return td.set(("agents", "action"), torch.zeros(*td.batch_size, 2, dtype=torch.int64) + n - 1)
+
+    torch.manual_seed(123)
+    expected = torch.rand(3)
+    torch.manual_seed(123)
+    data = greedy_rollout(env, policy, 5, seed=7)
+    assert torch.equal(torch.rand(3), expected)
+    assert data.shape == (2, 5) and ("next", "agents", "position") in data.keys(True)
+
+
+def test_the_task_reads_vmass_geometry_and_writes_positions():
+    pytest.importorskip("vmas")
+    from torchrl_damac.integrations.vmas_task import make_vmas_task_env, vmas_task
+
+    env = make_vmas_task_env("give_way", 3, max_steps=6, seed=0)
+    task = vmas_task(env)
+    simulator = env.base_env._env
+    assert (task.name, task.n_agents, task.max_steps) == ("give_way", 2, 6)
+    assert task.agent_radius == pytest.approx(simulator.world.agents[0].shape.radius)
+    assert task.goal_radius == pytest.approx(simulator.world.agents[0].goal.shape.radius)
+    assert len(task.wall_boxes) + len(task.wall_segments) == 8  # give_way's 8 lines, all axis-aligned
+    data = env.rollout(6, break_when_any_done=False)
+    position = data["next", "agents", "position"]  # [3, 6, 2, 2]
+    assert position.shape == (3, 6, 2, 2)
+    assert torch.equal(position[:, -1], torch.stack([a.state.pos for a in simulator.world.agents], -2))
+    goal = torch.stack([a.goal.state.pos for a in simulator.world.agents], -2)
+    assert torch.equal(data["agents", "goal"][:, 0], goal)
+    done, truncated = data["next", "done"][..., 0], data["next", "truncated"][..., 0]
+    assert done[:, -1].all() and not done[:, :-1].any() and torch.equal(done, truncated)  # a time limit
+
+
+def test_an_episode_that_ends_early_is_refused():
+    from tensordict import TensorDict
+
+    from torchrl_damac.train.accounting import EpisodeAccounting
+
+    class Task:
+        agent_radius, goal_radius, max_steps = 0.1, 0.1, 4
+
+    done = torch.zeros(2, 4, 1, dtype=torch.bool)
+    done[0, 1] = True  # env 0 ends at step 1 of 4
+    batch = TensorDict({"agents": {"goal": torch.zeros(2, 4, 2, 2)},
+                        "next": {"done": done, "agents": {"reward": torch.zeros(2, 4, 2, 1),
+                                                          "position": torch.ones(2, 4, 2, 2)}}},
+                       batch_size=[2, 4])
+    with pytest.raises(ValueError, match="an episode ended before the last step of its batch"):
+        EpisodeAccounting(Task()).add(batch, [], {"episodes": 0, "env_steps": 8, "updates": 0})

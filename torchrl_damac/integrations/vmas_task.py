@@ -1,0 +1,121 @@
+"""A VMAS task as the training app runs it: ``damac-train env=vmas env.scenario=give_way``.
+
+* :func:`make_vmas_task_env`: VMAS's scenario in TorchRL's ``VmasEnv`` with discrete actions, episodes of a
+  fixed length (TorchRL's ``StepCounter`` marks the limit ``truncated``, so the critics bootstrap through
+  it, as on our own scenarios) and :class:`~torchrl_damac.integrations.vmas.VmasLambda` writing lambda,
+  the positions and the goals, under the group ``"agents"``;
+* :class:`VmasTask`: what the app reads of the task where it reads a
+  :class:`~torchrl_damac.scenario.Scenario` of ours: the agent count, the episode length, the radii that
+  decide success (an agent within its goal's radius, VMAS's own test) and collisions, and the walls the
+  heatmaps and GIFs draw (:func:`vmas_task`).
+
+What differs from our scenarios (``docs/guide/lambda_any_env.md``, "VMAS from the app"):
+
+* VMAS draws its episodes from torch's global generator, so the app keeps evaluation out of the training
+  stream (:func:`torchrl_damac.train.evaluation.greedy_rollout` forks the generator), and seeds side by
+  side (``train.num_seeds``) share one stream: replica ``r`` starts from the networks of seed
+  ``seed + r`` but not from its episodes;
+* a checkpoint holds no simulator state: a resumed run continues the networks, optimisers, replay and
+  counters exactly, and its next episodes are new draws.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..domain.walls import Segment
+from ..scenario import Box
+from .vmas import VmasLambda, _simulator, _vmas
+
+__all__ = ["GROUP", "VmasTask", "make_vmas_task_env", "vmas_task"]
+
+#: the agent group the app's algorithms read (``("agents", "observation")``, ...)
+GROUP = "agents"
+
+
+@dataclass(frozen=True)
+class VmasTask:
+    """A VMAS scenario, described as the training app reads a :class:`~torchrl_damac.scenario.Scenario`.
+
+    Attributes:
+        name: the VMAS scenario's name.
+        n_agents, max_steps: the group's agents and the episode length.
+        agent_radius: the largest agent's radius (collisions: centres closer than twice it).
+        goal_radius: the smallest goal's radius: an agent closer than it to its goal is at its goal (VMAS's
+            test in ``give_way``, ``passage``...).
+        bounds: the wall map's ``(x_min, y_min, x_max, y_max)``.
+        wall_boxes: the axis-aligned walls (as VmasLambda's map grows them by VMAS's contact margin);
+            ``wall_segments``: the walls of other directions.
+        routes: none (VMAS places agents and goals itself; nothing to outline on the map).
+    """
+
+    name: str
+    n_agents: int
+    max_steps: int
+    agent_radius: float
+    goal_radius: float
+    bounds: Box
+    wall_boxes: tuple[Box, ...]
+    wall_segments: tuple[Segment, ...] = ()
+    routes: tuple = ()
+
+
+def vmas_task(env) -> VmasTask:
+    """The :class:`VmasTask` of an env made by :func:`make_vmas_task_env` (read from its ``VmasLambda``
+    and ``StepCounter``)."""
+    from torchrl.envs import StepCounter
+
+    transforms = list(getattr(env, "transform", ()))
+    lam = next((t for t in transforms if isinstance(t, VmasLambda)), None)
+    counter = next((t for t in transforms if isinstance(t, StepCounter)), None)
+    if lam is None or counter is None:
+        raise TypeError("vmas_task needs an env of make_vmas_task_env (a VmasEnv with a StepCounter and a "
+                        f"VmasLambda), got {type(env).__name__}")
+    core, _ = _vmas()
+    agents = [a for a in _simulator(env).world.agents]
+    agents = [agents[i] for i in lam._agents]
+    goal_radii = [a.goal.shape.radius for a in agents
+                  if isinstance(getattr(getattr(a, "goal", None), "shape", None), core.Sphere)]
+    wall_map = lam.field.scenario
+    boxes, segments = list(wall_map.boxes), []
+    for segment in wall_map.segments:
+        box = segment.axis_box()
+        (boxes.append(box) if box is not None else segments.append(segment))
+    return VmasTask(
+        name=lam.scenario_name, n_agents=len(agents), max_steps=int(counter.max_steps),
+        agent_radius=float(wall_map.agent_radius),
+        goal_radius=float(min(goal_radii)) if goal_radii else float(wall_map.agent_radius),
+        bounds=tuple(float(v) for v in wall_map.bounds), wall_boxes=tuple(boxes),
+        wall_segments=tuple(segments))
+
+
+def make_vmas_task_env(scenario: str, num_envs: int, *, max_steps: int, seed: int | None = None,
+                       device="cpu", scenario_kwargs: dict | None = None, lambda_kwargs: dict | None = None):
+    """``TransformedEnv(VmasEnv(scenario, continuous_actions=False), Compose(StepCounter(max_steps),
+    VmasLambda(write_positions=True)))``: the training app's VMAS env.
+
+    Args:
+        scenario: a VMAS scenario name (``"give_way"``, ``"passage"``...).
+        num_envs: parallel environments; ``max_steps``: the episode length (``truncated`` after it).
+        seed, device: VmasEnv's; ``scenario_kwargs``: the scenario's own options (VMAS's ``**kwargs``).
+        lambda_kwargs: :class:`~torchrl_damac.integrations.vmas.VmasLambda`'s options (``cell_size``,
+            ``connectivity``, ``floor``...).
+
+    Raises:
+        ValueError: an unknown scenario (the message lists VMAS's), a scenario whose agents are not one
+            group ``"agents"``, or VmasLambda's errors (a goal inside a wall...).
+        ImportError: VMAS is not installed (with what to install).
+    """
+    _vmas()
+    from torchrl.envs import Compose, StepCounter, TransformedEnv
+    from torchrl.envs.libs.vmas import VmasEnv
+
+    known = sorted(VmasEnv.available_envs)
+    if scenario not in known:
+        raise ValueError(f"unknown VMAS scenario {scenario!r}; VMAS's scenarios are {known}")
+    base = VmasEnv(scenario, num_envs=num_envs, device=device, seed=seed, continuous_actions=False,
+                   max_steps=None, **(scenario_kwargs or {}))
+    if list(base.group_map) != [GROUP]:
+        raise ValueError(f"VMAS scenario {scenario!r} has the agent groups {sorted(base.group_map)}; the "
+                         f"training app trains one group named {GROUP!r} (VMAS's default grouping)")
+    lam = VmasLambda(base, write_positions=True, **(lambda_kwargs or {}))
+    return TransformedEnv(base, Compose(StepCounter(max_steps=max_steps), lam))
