@@ -101,26 +101,38 @@ def test_a_vmas_run_evaluates_after_training_and_resumes(tmp_path):
     assert [int(r["episode"]) for r in read_rows(tmp_path / "first" / "eval.csv")] == [0, 4, 8, 12]
 
 
-def test_evaluation_leaves_the_training_generator_alone():
-    """VMAS's set_seed seeds torch's global generator; a greedy evaluation must not restart the training
-    stream there."""
+def _starts(env) -> torch.Tensor:
+    """The agents' positions after a reset ``[B, n, 2]``."""
+    return env.reset()["agents", "position"].clone()
+
+
+def test_evaluation_leaves_the_training_episodes_alone():
+    """Every VMAS env of a process draws from one random state and ``set_seed`` reseeds it: a greedy
+    evaluation (which seeds its env with train.eval_seed) must not restart the training env's episodes."""
     pytest.importorskip("vmas")
     from torchrl_damac.train.builders import build_env
     from torchrl_damac.train.evaluation import greedy_rollout
 
     cfg = to_run_config(compose_cfg([*VMAS, *TINY]))
-    env = build_env(cfg, 2, seed=0)
-    n = env.full_action_spec_unbatched["agents", "action"].space.n
+    n = None
 
     def policy(td):
-        return td.set(("agents", "action"), torch.zeros(*td.batch_size, 2, dtype=torch.int64) + n - 1)
+        return td.set(("agents", "action"), torch.full((*td.batch_size, 2), n - 1, dtype=torch.int64))
 
-    torch.manual_seed(123)
-    expected = torch.rand(3)
-    torch.manual_seed(123)
-    data = greedy_rollout(env, policy, 5, seed=7)
-    assert torch.equal(torch.rand(3), expected)
+    train_env = build_env(cfg, 2, seed=0)
+    train_env.set_seed(3)
+    expected = [_starts(train_env) for _ in range(3)]
+    eval_env = build_env(cfg, 2, seed=1)
+    n = eval_env.full_action_spec_unbatched["agents", "action"].space.n
+    train_env.set_seed(3)
+    got = [_starts(train_env)]
+    data = greedy_rollout(eval_env, policy, 5, seed=7)
+    got += [_starts(train_env), _starts(train_env)]
+    assert all(torch.equal(x, y) for x, y in zip(got, expected))
+    assert not torch.equal(expected[0], expected[1])  # resets do draw new starts
     assert data.shape == (2, 5) and ("next", "agents", "position") in data.keys(True)
+    again = greedy_rollout(eval_env, policy, 5, seed=7)  # and the evaluation episodes are fixed
+    assert torch.equal(again["next", "agents", "position"], data["next", "agents", "position"])
 
 
 def test_the_task_reads_vmass_geometry_and_writes_positions():
@@ -160,3 +172,20 @@ def test_an_episode_that_ends_early_is_refused():
                        batch_size=[2, 4])
     with pytest.raises(ValueError, match="an episode ended before the last step of its batch"):
         EpisodeAccounting(Task()).add(batch, [], {"episodes": 0, "env_steps": 8, "updates": 0})
+
+
+def test_seeds_start_from_different_networks_and_episodes(tmp_path):
+    """The training env's episodes follow the run's seed, not the evaluation env built after it (VMAS's
+    envs share one random state)."""
+    pytest.importorskip("vmas")
+    from torchrl_damac.train import Trainer
+
+    def first_state(seed, tmp):
+        trainer = Trainer(to_run_config(compose_cfg([*VMAS, *TINY, f"seed={seed}"])), tmp)
+        params = torch.cat([p.detach().reshape(-1) for p in trainer.loss.parameters()])
+        return params, _starts(trainer.env)
+
+    (a, start_a), (b, start_b), (c, start_c) = (first_state(s, tmp_path / f"run{k}")
+                                                for k, s in enumerate((0, 1, 0)))
+    assert not torch.equal(a, b) and not torch.equal(start_a, start_b)
+    assert torch.equal(a, c) and torch.equal(start_a, start_c)  # and a seed is reproducible

@@ -11,22 +11,25 @@
 
 What differs from our scenarios (``docs/guide/lambda_any_env.md``, "VMAS from the app"):
 
-* VMAS draws its episodes from torch's global generator, so the app keeps evaluation out of the training
-  stream (:func:`torchrl_damac.train.evaluation.greedy_rollout` forks the generator), and seeds side by
-  side (``train.num_seeds``) share one stream: replica ``r`` starts from the networks of seed
-  ``seed + r`` but not from its episodes;
+* every VMAS env of a process draws its episodes from one random state (``Environment.vmas_random_state``,
+  which ``set_seed`` reseeds), so the app builds and runs its evaluation env inside
+  :func:`keep_vmas_stream`: an evaluation neither reseeds the training episodes nor sets them by
+  ``train.eval_seed``. Seeds side by side (``train.num_seeds``) are one env, so one stream: replica ``r``
+  starts from the networks of seed ``seed + r`` but not from its episodes;
 * a checkpoint holds no simulator state: a resumed run continues the networks, optimisers, replay and
   counters exactly, and its next episodes are new draws.
 """
 from __future__ import annotations
 
+import contextlib
+import copy
 from dataclasses import dataclass
 
 from ..domain.walls import Segment
 from ..scenario import Box
 from .vmas import VmasLambda, _simulator, _vmas
 
-__all__ = ["GROUP", "VmasTask", "make_vmas_task_env", "vmas_task"]
+__all__ = ["GROUP", "VmasTask", "keep_vmas_stream", "make_vmas_task_env", "vmas_task"]
 
 #: the agent group the app's algorithms read (``("agents", "observation")``, ...)
 GROUP = "agents"
@@ -57,6 +60,21 @@ class VmasTask:
     wall_boxes: tuple[Box, ...]
     wall_segments: tuple[Segment, ...] = ()
     routes: tuple = ()
+
+
+@contextlib.contextmanager
+def keep_vmas_stream():
+    """Run the block on a copy of VMAS's process-wide random state and put the state back after it: what
+    the block builds, seeds and resets (an evaluation env) leaves the other VMAS envs' episodes as they
+    were."""
+    from vmas.simulator.environment.environment import Environment
+
+    state = Environment.vmas_random_state  # [torch state, numpy state, python state], shared by every env
+    saved = copy.deepcopy(state)
+    try:
+        yield
+    finally:
+        state[:] = saved  # in place: VMAS's decorators hold this list
 
 
 def vmas_task(env) -> VmasTask:

@@ -2,6 +2,7 @@
 (The networks, loss and optimisers are the algorithm's: :func:`torchrl_damac.algorithms.build_algorithm`.)"""
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
@@ -12,7 +13,7 @@ from ..scenario import REQUIRED_SETTINGS, SCENARIOS, Scenario, parse_map
 from .config import CUSTOM, VMAS, RunConfig
 
 __all__ = ["build_env", "build_buffer", "build_scenario", "env_snapshot", "is_vmas", "restore_env",
-           "scenario_of", "scenario_overrides"]
+           "scenario_of", "scenario_overrides", "separate_episode_stream"]
 
 #: the ``env.*`` keys that override a map file's header (``None``: the header's value)
 MAP_KEYS = ("n_agents", "max_steps", "routes", "agent_radius", "cell_size")
@@ -111,6 +112,17 @@ def scenario_of(env):
     from ..integrations.vmas_task import vmas_task
 
     return vmas_task(env)
+
+
+def separate_episode_stream(cfg: RunConfig):
+    """A context in which building, seeding and running an env leaves the training env's episodes alone:
+    VMAS's envs share one random state (:func:`~torchrl_damac.integrations.vmas_task.keep_vmas_stream`);
+    our envs each have their own generator (nothing to do)."""
+    if cfg.env.name != VMAS:
+        return contextlib.nullcontext()
+    from ..integrations.vmas_task import keep_vmas_stream
+
+    return keep_vmas_stream()
 
 
 def env_snapshot(env):

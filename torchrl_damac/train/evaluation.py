@@ -1,6 +1,7 @@
 """Greedy evaluation on fixed seeds, the same for every algorithm: metrics, heatmap positions, the GIF."""
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -24,12 +25,17 @@ EVAL_EPISODE_COLUMNS = ("episode", "env_steps", "eval_episode", "return", "succe
 def greedy_rollout(env, policy, steps: int, seed: int) -> TensorDictBase:
     """One greedy (argmax) episode per evaluation env from the fixed ``seed``: a ``[E, steps]`` rollout.
 
-    Our envs draw from their own generator; a VMAS env's ``set_seed`` seeds torch's global one, which the
-    training run also draws from, so there the evaluation runs on a fork of it and leaves it as it was
-    (else every evaluation would restart the training stream at ``seed``)."""
+    Our envs draw from their own generator; VMAS's envs share one random state, so there the evaluation
+    runs on a copy of it and leaves the training env's episodes as they were
+    (:func:`~torchrl_damac.integrations.vmas_task.keep_vmas_stream`)."""
     from .builders import is_vmas
 
-    with torch.random.fork_rng(enabled=is_vmas(env)), set_exploration_type(ExplorationType.DETERMINISTIC):
+    keep = contextlib.nullcontext()
+    if is_vmas(env):
+        from ..integrations.vmas_task import keep_vmas_stream
+
+        keep = keep_vmas_stream()
+    with keep, set_exploration_type(ExplorationType.DETERMINISTIC):
         env.set_seed(seed)
         return env.rollout(steps, policy, break_when_any_done=False)
 

@@ -52,7 +52,7 @@ from ..analysis.plots import heatmap_stages, plot_heatmaps, plot_reward_curve
 from ..runtime import tune_cpu_runtime
 from .accounting import TRAIN_COLUMNS
 from ..replica_layout import ReplicaLayout
-from .builders import build_env, env_snapshot, is_vmas, restore_env, scenario_of
+from .builders import build_env, env_snapshot, is_vmas, restore_env, scenario_of, separate_episode_stream
 from .callbacks import CallbackHub, adopt_header, build_callbacks
 from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, buffer_state,
                           drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
@@ -118,9 +118,10 @@ class Trainer:
         tune_cpu_runtime()  # flush denormals, keep freed memory (see torchrl_damac/runtime.py)
         torch.manual_seed(cfg.seed)
         self.env = build_env(cfg, R * cfg.env.num_envs, seed=cfg.seed)  # replica-major rollouts
-        self.eval_env = build_env(cfg, R * t.eval_episodes, seed=t.eval_seed)
-        if not is_vmas(self.eval_env):  # every replica on the single run's evaluation episodes (VMAS draws
-            self.eval_env.base_env.repeat_episodes = R  # them from torch's generator: integrations/vmas_task)
+        with separate_episode_stream(cfg):  # VMAS: the evaluation env leaves the training episodes alone
+            self.eval_env = build_env(cfg, R * t.eval_episodes, seed=t.eval_seed)
+        if not is_vmas(self.eval_env):  # every replica on the single run's evaluation episodes (VMAS's
+            self.eval_env.base_env.repeat_episodes = R  # replicas share one stream: integrations/vmas_task)
         #: our Scenario, or a VMAS task's description (the same attributes)
         self.scenario = scenario_of(self.env)
         spec = self.env.full_observation_spec_unbatched["agents", "observation"]
