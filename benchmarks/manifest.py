@@ -61,7 +61,7 @@ def run_command(config: dict, defaults_of) -> str:
     """``damac-train`` with the settings of ``config`` (a run's saved config) that differ from the defaults
     (``defaults_of(env group, algorithm) -> flat dict``)."""
     env = config["env"]["name"]
-    env_group = env if env in ("bottleneck", "crossing_corridor", "open_room") else "custom"
+    env_group = env if env in ("bottleneck", "crossing_corridor", "open_room", "vmas") else "custom"
     algo = config["algo"]["name"]
     defaults = defaults_of(env_group, algo)
     overrides = [f"env={env_group}", f"algo={algo}"]

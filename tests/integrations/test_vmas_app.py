@@ -82,6 +82,9 @@ def test_any_algorithm_trains_on_give_way_from_the_app(tmp_path, method, beta):
     for name in ("reward_curve.png", "heatmaps.png", "rollout.gif", "policy.pt", "finished.json"):
         assert (tmp_path / name).stat().st_size > 0, name
     assert json.loads((tmp_path / "finished.json").read_text())["episodes"] == 8
+    from torchrl_damac.analysis.runs import read_run
+
+    assert read_run(tmp_path).scenario == "give_way"  # the analysis's tables are headed by VMAS's scenario
 
 
 @pytest.mark.slow

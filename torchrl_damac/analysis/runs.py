@@ -19,6 +19,14 @@ import numpy as np
 
 __all__ = ["algorithm_titles", "Run", "method_label", "read_run", "find_runs"]
 
+
+def _scenario_name(env: dict) -> str:
+    """A run's scenario: ``env.name``, or for ``env.name=vmas`` the VMAS scenario ``env.scenario``."""
+    if env["name"] == "vmas" and env.get("scenario"):
+        return env["scenario"]
+    return env["name"]
+
+
 @lru_cache(maxsize=1)
 def algorithm_titles() -> dict[str, str]:
     """The tables' names of the algorithms, ``{algo.name: title}``, as the algorithms give them
@@ -63,7 +71,8 @@ class Run:
         method: the tables' name (:func:`method_label`).
         variant: the method without its beta (``DAMAC`` or ``DAMAC (entropy 0.01)``), for Table III.
         algorithm, beta, seed: from the config.
-        scenario: ``env.name``; ``max_steps`` the episode length the run used.
+        scenario: ``env.name`` (a VMAS run's ``env.scenario``); ``max_steps`` the episode length the run
+            used.
         episodes: training episodes at each evaluation ``[K]``; ``env_steps`` ``[K]``.
         returns: mean greedy return at each evaluation ``[K]``; ``success`` ``[K]``.
         episode_returns: ``[K, E]`` the greedy episodes' returns (``E`` evaluation episodes), if logged;
@@ -133,7 +142,7 @@ def read_run(path) -> Run:
     return Run(
         path=path, method=method_label(algo), variant=method_label({**algo, "beta": 1.0}),
         algorithm=algo["name"], beta=float(algo.get("beta", 0.0)), seed=int(cfg["seed"]),
-        scenario=cfg["env"]["name"], max_steps=cfg["env"].get("max_steps"),
+        scenario=_scenario_name(cfg["env"]), max_steps=cfg["env"].get("max_steps"),
         episodes=column("episode"), env_steps=column("env_steps"), returns=column("return"),
         success=column("success"), episode_returns=episode_returns,
         target_episodes=cfg.get("train", {}).get("episodes"), episode_success=episode_success,
