@@ -344,13 +344,15 @@ def _greedy_gif(run_dir: Path, path: Path) -> Path | None:
         return path
     if not (run_dir / "policy.pt").exists():
         return None
+    from torchrl_damac.train.builders import scenario_of
     from torchrl_damac.train.evaluation import greedy_rollout, write_rollout_gif
     from torchrl_damac.train.policy import load_policy, make_run_env, run_config
 
     cfg = run_config(run_dir)
     env = make_run_env(run_dir, num_envs=1)
-    data = greedy_rollout(env, load_policy(run_dir), env.base_env.scenario.max_steps, cfg.train.eval_seed)
-    return write_rollout_gif(env.base_env.scenario, data, path)
+    scenario = scenario_of(env)
+    return write_rollout_gif(scenario, greedy_rollout(env, load_policy(run_dir), scenario.max_steps,
+                                                      cfg.train.eval_seed), path)
 
 
 def _heatmap_stages(runs) -> list:

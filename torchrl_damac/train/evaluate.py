@@ -102,11 +102,9 @@ def _write_mp4_if_possible(scenario, data, path: Path) -> Path | None:
     except Exception:  # not installed, or installed without the FFmpeg libraries it loads at import
         return None
     from ..analysis.video import episode_frames
+    from .evaluation import episode_track
 
-    first = data[0]
-    positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
-    goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))
-    frames = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy())  # [T, H, W, 3] uint8
+    frames = episode_frames(scenario, *episode_track(data[0]))  # [T, H, W, 3] uint8
     VideoEncoder(torch.from_numpy(frames).permute(0, 3, 1, 2).contiguous(), frame_rate=20).to_file(str(path))
     return path
 

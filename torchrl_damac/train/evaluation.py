@@ -13,8 +13,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from ..analysis.episodes import step_quantities
 from ..analysis.video import episode_frames, write_gif
 
-__all__ = ["EVAL_COLUMNS", "EVAL_EPISODE_COLUMNS", "evaluation_metrics", "evaluation_summary",
-           "greedy_rollout", "write_rollout_gif"]
+__all__ = ["EVAL_COLUMNS", "EVAL_EPISODE_COLUMNS", "episode_track", "evaluation_metrics",
+           "evaluation_summary", "greedy_rollout", "write_rollout_gif"]
 
 EVAL_COLUMNS = ("episode", "env_steps", "updates", "return", "return_std", "success", "collisions", "lambda")
 #: ``eval_episodes.csv``: one row per greedy episode of every evaluation (what eval.csv averages)
@@ -66,14 +66,19 @@ def evaluation_summary(data: TensorDictBase, scenario, counters: dict) -> tuple[
     }, episodes
 
 
+def episode_track(episode: TensorDictBase) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and goals ``[T + 1, n, 2]`` (numpy) of one episode's transitions ``[T]``: entry 0 the
+    start, entry ``t`` after step ``t`` (what :func:`~torchrl_damac.analysis.video.episode_frames`
+    draws)."""
+    positions = torch.cat((episode.get(("agents", "position"))[:1], episode.get(("next", "agents", "position"))))
+    goals = torch.cat((episode.get(("agents", "goal"))[:1], episode.get(("agents", "goal"))))
+    return positions.cpu().numpy(), goals.cpu().numpy()
+
+
 def write_rollout_gif(scenario, data: TensorDictBase, path: Path, frames: int = 100) -> Path:
     """A GIF of the first episode of a rollout ``[E, T]``, about ``frames`` frames."""
     first = data[0]  # [T]
-    steps = first.shape[0]
-    positions = torch.cat((first.get(("agents", "position"))[:1], first.get(("next", "agents", "position"))))
-    goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))  # [T + 1, n, 2]
-    images = episode_frames(scenario, positions.cpu().numpy(), goals.cpu().numpy(),
-                            every=max(1, steps // frames))
+    images = episode_frames(scenario, *episode_track(first), every=max(1, first.shape[0] // frames))
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")  # a kill mid-write leaves no half GIF
     write_gif(images, tmp)

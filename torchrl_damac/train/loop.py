@@ -58,7 +58,8 @@ from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, b
                           drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
                           run_dir_of, snapshot_path, write_checkpoint)
 from .config import RunConfig
-from .evaluation import EVAL_COLUMNS, evaluation_summary, greedy_rollout, heatmap_positions, write_rollout_gif
+from .evaluation import (EVAL_COLUMNS, episode_track, evaluation_summary, greedy_rollout, heatmap_positions,
+                         write_rollout_gif)
 from ..analysis.video import episode_frames
 from .replicas import accounting_state, build_replicated, load_accounting_state, replica_records
 from .tables import rewind_logger
@@ -394,11 +395,7 @@ class Trainer:
         """The first greedy episode of replica ``replica``'s latest evaluation as ``uint8 [1, T', 3, H, W]``
         (TorchRL's ``log_video`` layout), about ``frames`` frames, as ``rollout.gif`` draws it."""
         first = self.layout.parts(self.last_evaluation_rollout)[replica][0]  # [T]
-        positions = torch.cat((first.get(("agents", "position"))[:1],
-                               first.get(("next", "agents", "position"))))
-        goals = torch.cat((first.get(("agents", "goal"))[:1], first.get(("agents", "goal"))))
-        images = episode_frames(self.scenario, positions.cpu().numpy(), goals.cpu().numpy(),
-                                every=max(1, first.shape[0] // frames))
+        images = episode_frames(self.scenario, *episode_track(first), every=max(1, first.shape[0] // frames))
         return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).unsqueeze(0)
 
     def planned_episodes(self) -> int:
