@@ -70,7 +70,8 @@ def episode_track(episode: TensorDictBase) -> tuple[np.ndarray, np.ndarray]:
     """Positions and goals ``[T + 1, n, 2]`` (numpy) of one episode's transitions ``[T]``: entry 0 the
     start, entry ``t`` after step ``t`` (what :func:`~torchrl_damac.analysis.video.episode_frames`
     draws)."""
-    positions = torch.cat((episode.get(("agents", "position"))[:1], episode.get(("next", "agents", "position"))))
+    positions = torch.cat((episode.get(("agents", "position"))[:1],
+                           episode.get(("next", "agents", "position"))))
     goals = torch.cat((episode.get(("agents", "goal"))[:1], episode.get(("agents", "goal"))))
     return positions.cpu().numpy(), goals.cpu().numpy()
 
