@@ -88,12 +88,13 @@ def test_a_map_file_added_to_the_maps_folder_trains_by_its_name(tmp_path, maps_f
 
 
 def test_the_env_group_is_the_maps_folder(maps_folder):
-    """``env=`` offers every map of the folder and ``custom``, from no config file but custom.yaml; another
-    name is refused in one line that names them."""
+    """``env=`` offers every map of the folder, ``custom`` and ``vmas``, from no config file but custom.yaml
+    and vmas.yaml; another name is refused in one line that names them."""
     (maps_folder / "corridor.txt").write_text(CORRIDOR)
-    assert [f.name for f in resources.files("torchrl_damac.conf").joinpath("env").iterdir()
-            if f.name.endswith(".yaml")] == ["custom.yaml"]
-    assert {"bottleneck", "corridor", "crossing_corridor", "custom", "open_room"} <= set(group_options("env"))
+    assert sorted(f.name for f in resources.files("torchrl_damac.conf").joinpath("env").iterdir()
+                  if f.name.endswith(".yaml")) == ["custom.yaml", "vmas.yaml"]
+    assert {"bottleneck", "corridor", "crossing_corridor", "custom", "open_room", "vmas"} <= set(
+        group_options("env"))
     check_overrides(["env=corridor"])
     check_overrides(["-m", "env=corridor,open_room"])
     with pytest.raises(ValueError) as err:
