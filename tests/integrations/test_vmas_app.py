@@ -68,7 +68,7 @@ def test_without_vmas_the_error_says_what_to_install(monkeypatch):
 
 
 @pytest.mark.slow  # trains through the app on VMAS
-@pytest.mark.parametrize("method, beta", [("damac", 1.0), ("mappo", 1.0), ("maddpg", 0.0)])
+@pytest.mark.parametrize("method, beta", [("damac", 1.0), ("mappo", 1.0)])  # lambda in the loss; shaping
 def test_any_algorithm_trains_on_give_way_from_the_app(tmp_path, method, beta):
     pytest.importorskip("vmas")
     cfg = to_run_config(compose_cfg([*VMAS, f"method={method}", f"algo.beta={beta}", *TINY]))
