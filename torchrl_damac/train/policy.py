@@ -105,12 +105,14 @@ def _build_algorithm(cfg, replicas: int = 1):
 def _replica_slice(replicated: dict, single: dict, replicas: int, replica: int) -> dict:
     """Replica ``replica``'s entries of a state dict of ``replicas`` copies side by side: a tensor whose
     first dimension is ``replicas`` times the single network's holds the copies replica-major."""
+    from ..replica_layout import split_replicas
+
     out = {}
     for key, value in replicated.items():
         one = single[key]
         if torch.is_tensor(value) and value.ndim and value.shape != one.shape \
                 and value.shape[0] == replicas * one.shape[0]:
-            value = value.reshape(replicas, -1, *value.shape[1:])[replica]
+            value = split_replicas(value, replicas)[replica]
         out[key] = value
     return out
 
