@@ -120,3 +120,20 @@ def test_every_algorithm_logs_what_a_debugging_person_needs(tmp_path, algo):
     if "advantage_abs" in DIAGNOSTICS[algo]:  # the scale of A is not ~0 as its mean is
         assert float(last["advantage_abs"]) > 0 and float(last["advantage_std"]) > 0
     assert 0 < float(last["entropy"]) <= float(__import__("math").log(5)) + 1e-6
+
+
+def test_potential_shaping_is_chosen_by_algo_lambda_shaping():
+    """algo.lambda_shaping=potential shapes MAPPO's (and COMA's, MADDPG's) rewards with the learner's gamma;
+    DAMAC and MAAC take lambda in their loss and refuse the key."""
+    from torchrl_damac.algorithms import build_algorithm
+
+    mappo = build_algorithm(ALGORITHMS["mappo"].config_class(beta=1.0, hidden=8, lambda_shaping="potential",
+                                                             gamma=0.9), 3, 18, 5)
+    assert (mappo.reward_shaping.reading, mappo.reward_shaping.gamma) == ("potential", 0.9)
+    assert "potential-based" in mappo.describe()["lambda"]
+    with pytest.raises(ValueError, match=r"algo.lambda_shaping='potential' is not allowed for damac: it takes "
+                                         r"lambda in its loss"):
+        build_algorithm(ALGORITHMS["damac"].config_class(lambda_shaping="potential", hidden=8), 3, 18, 5)
+    with pytest.raises(ValueError, match=r"algo.lambda_shaping='later' is not allowed: next \| current \| "
+                                         r"potential"):
+        ALGORITHMS["coma"].config_class(lambda_shaping="later").validate()

@@ -17,6 +17,7 @@ pytest.importorskip("rliable")
     ({"name": "damac", "beta": 3.0, "entropy_coeff": 0.0}, "DAMAC (beta=3)"),
     ({"name": "maac", "beta": 0.0, "entropy_coeff": 0.01}, "MAAC"),
     ({"name": "mappo", "beta": 1.0}, "MAPPO (+lambda, beta=1)"),
+    ({"name": "mappo", "beta": 1.0, "lambda_shaping": "potential"}, "MAPPO (+lambda potential, beta=1)"),
 ])
 def test_method_labels_follow_the_tables(algo, expected):
     assert method_label(algo) == expected

@@ -154,6 +154,41 @@ def test_shaping_adds_exactly_beta_lambda(reading, where):
     assert (diff > 0).all()
 
 
+def test_potential_shaping_adds_beta_times_gamma_lambda_next_minus_lambda():
+    """reading='potential': r + beta (gamma lambda(o') (1 - terminated) - lambda(o)), checked against the
+    unshaped rollout's own lambda; at gamma = 1 an episode's bonuses telescope to
+    beta (lambda_T - lambda_0)."""
+    actions = random_actions(15, 4, 3)
+    beta, gamma = 0.7, 0.9
+    plain = rewards(AStarLambda("bottleneck"), actions)
+    shaped = rewards(Compose(AStarLambda("bottleneck"),
+                             LambdaRewardShaping(beta, reading="potential", gamma=gamma)), actions)
+    diff = shaped[("next", *REWARD)] - plain[("next", *REWARD)]
+    expected = beta * (gamma * plain[("next", *LAM)] - plain[LAM])
+    torch.testing.assert_close(diff, expected, rtol=0, atol=1e-6)
+    whole = rewards(Compose(AStarLambda("bottleneck"),
+                            LambdaRewardShaping(beta, reading="potential", gamma=1)), actions)
+    first = slice(0, 6)  # the first episode (max_steps=6): the bonuses telescope within an episode
+    total = (whole[("next", *REWARD)] - plain[("next", *REWARD)])[:, first].sum(1)  # [E, n, 1]
+    torch.testing.assert_close(total, beta * (plain[("next", *LAM)][:, 5] - plain[LAM][:, 0]), rtol=0,
+                               atol=1e-5)
+
+
+def test_potential_shaping_ends_at_termination_and_needs_gamma():
+    lam_now, lam_next = torch.full((2, 3, 1), 0.6), torch.full((2, 3, 1), 0.8)
+    from tensordict import TensorDict
+
+    data = TensorDict({"agents": {"lambda": lam_now},
+                       "next": {"agents": {"lambda": lam_next, "reward": torch.zeros(2, 3, 1)},
+                                "terminated": torch.tensor([[False], [True]])}}, batch_size=[2])
+    LambdaRewardShaping(1.0, reading="potential", gamma=0.5)(data)
+    torch.testing.assert_close(data["next", "agents", "reward"][:, :, 0],
+                               torch.tensor([[0.5 * 0.8 - 0.6] * 3, [-0.6] * 3]))
+    with pytest.raises(ValueError, match=r"reading='potential' needs the learner's discount gamma in "
+                                         r"\[0, 1\], got gamma=None"):
+        LambdaRewardShaping(1.0, reading="potential")
+
+
 def test_shaping_on_replay_data():
     env = make_env("bottleneck", num_envs=2, seed=0, domain_knowledge=True)
     data = env.rollout(5).reshape(-1)
@@ -177,7 +212,7 @@ def test_bad_beta(beta):
 
 
 def test_bad_reading_and_missing_lambda():
-    with pytest.raises(ValueError, match=r"reading must be one of \['next', 'current'\]"):
+    with pytest.raises(ValueError, match=r"reading must be one of \['next', 'current', 'potential'\]"):
         LambdaRewardShaping(1.0, reading="previous")
     env = TransformedEnv(make_env("bottleneck", num_envs=2, seed=0), LambdaRewardShaping(1.0))
     with pytest.raises(KeyError, match="put AStarLambda before this transform"):

@@ -49,6 +49,11 @@ class AlgoConfig:
     # clip the actor's (and, unless critic_max_grad_norm, the critic's) gradient
     max_grad_norm: Optional[float] = None
     critic_max_grad_norm: Optional[float] = None  # clip the critic's gradient; None: max_grad_norm
+    # how lambda shapes the reward of the methods that take it there (MADDPG, COMA, MAPPO):
+    # next: r + beta lambda(o') (the paper's "X + lambda") | current: r + beta lambda(o) |
+    # potential: r + beta (gamma lambda(o') - lambda(o)), potential-based (Ng et al. 1999), which leaves the
+    # optimal policies unchanged
+    lambda_shaping: str = "next"
 
     def validate(self) -> None:
         """Raise ``ValueError`` naming the first bad value (subclasses extend it)."""
@@ -60,6 +65,9 @@ class AlgoConfig:
         if not (isinstance(self.beta, (int, float)) and math.isfinite(self.beta) and self.beta >= 0):
             raise ValueError(f"config algo.beta={self.beta!r} is not allowed: beta must be >= 0 "
                              "(0 recovers plain MARL)")
+        if self.lambda_shaping not in LambdaRewardShaping.READINGS:
+            raise ValueError(f"config algo.lambda_shaping={self.lambda_shaping!r} is not allowed: "
+                             f"{' | '.join(LambdaRewardShaping.READINGS)}")
         if not 0 <= self.gamma <= 1:
             raise ValueError(f"config algo.gamma={self.gamma!r} is not allowed: must be in [0, 1]")
         for key in ("lr_actor", "lr_critic", "hidden", "depth"):
@@ -74,6 +82,10 @@ class AlgoConfig:
             if getattr(self, key) is not None and not getattr(self, key) > 0:
                 raise ValueError(f"config algo.{key}={getattr(self, key)!r} is not allowed: "
                                  "must be > 0 or null")
+
+
+_SHAPING = {"next": "reward shaping r + beta * lambda(o')", "current": "reward shaping r + beta * lambda(o)",
+            "potential": "potential-based reward shaping r + beta * (gamma * lambda(o') - lambda(o))"}
 
 
 class Algorithm:
@@ -143,7 +155,12 @@ class Algorithm:
         self.n_agents, self.obs_dim, self.n_actions = n_agents, obs_dim, n_actions
         self.device = torch.device(device)
         self.networks = self._network_spec()
-        self.reward_shaping = (LambdaRewardShaping(beta=float(cfg.beta))
+        if self.lambda_through_loss and cfg.lambda_shaping != "next":
+            raise ValueError(f"config algo.lambda_shaping={cfg.lambda_shaping!r} is not allowed for "
+                             f"{cfg.name}: it takes lambda in its loss, not in the reward "
+                             "(algo.lambda_reading chooses lambda(o') or lambda(o) there)")
+        self.reward_shaping = (LambdaRewardShaping(beta=float(cfg.beta), reading=cfg.lambda_shaping,
+                                                   gamma=float(cfg.gamma))
                                if cfg.beta > 0 and not self.lambda_through_loss else None)
         self.env_steps = 0  # what the loops have collected so far (schedules read it)
 
@@ -203,7 +220,7 @@ class Algorithm:
                 "learns": "on-policy" if self.on_policy else "off-policy",
                 "loss": type(self.loss).__name__, "networks": networks, "optimisers": sorted(self.optimisers),
                 "lambda": ("in the loss" if self.lambda_through_loss
-                           else "reward shaping r + beta * lambda(o')"),
+                           else _SHAPING[self.cfg.lambda_shaping]),
                 "beta": float(self.cfg.beta), "schedule": self.schedule()}
 
     def schedule(self) -> str:

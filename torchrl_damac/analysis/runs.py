@@ -46,7 +46,8 @@ def method_label(algo: dict) -> str:
 
     ``DAMAC`` is the paper's (beta = 1, no entropy term); other settings add a suffix in brackets:
     ``DAMAC (beta=0)``, ``DAMAC (entropy 0.01)``, ``DAMAC (beta=0, entropy 0.01)``, ``DAMAC (beta=3)``.
-    A baseline at its own beta = 0 is its bare name (``MAAC``); with lambda it is ``MAAC (+lambda, beta=1)``.
+    A baseline at its own beta = 0 is its bare name (``MAAC``); with lambda it is ``MAAC (+lambda, beta=1)``
+    (``MAPPO (+lambda potential, beta=1)`` with ``algo.lambda_shaping=potential``).
     """
     name = algo["name"]
     title = algorithm_titles().get(name, name.upper())
@@ -58,7 +59,8 @@ def method_label(algo: dict) -> str:
         if float(algo.get("entropy_coeff", 0.0)) != 0.0:
             parts.append(f"entropy {_number(algo['entropy_coeff'])}")
     elif beta != 0.0:
-        parts.append(f"+lambda, beta={_number(beta)}")
+        shaping = algo.get("lambda_shaping", "next")  # r + beta lambda(o'), the paper's "X + lambda"
+        parts.append(f"+lambda{'' if shaping == 'next' else ' ' + shaping}, beta={_number(beta)}")
     return f"{title} ({', '.join(parts)})" if parts else title
 
 

@@ -140,13 +140,18 @@ class LambdaRewardShaping(Transform):
         reward_key: the reward to shape, same shape as lambda (``[*B, n, 1]``).
         reading: ``"next"`` (default) adds lambda(o_{t+1}), the utility of where the action led,
             like an MPE reward computed after the physics step; ``"current"`` adds lambda(o_t), read
-            at the root (Algorithm 1's literal reading).
+            at the root (Algorithm 1's literal reading); ``"potential"`` adds
+            ``gamma * lambda(o_{t+1}) * (1 - terminated) - lambda(o_t)``, potential-based shaping (Ng,
+            Harada and Russell, ICML 1999), which leaves the optimal policies unchanged: the other two pay
+            for every step spent where lambda is high, not only for getting there.
+        gamma: the discount of ``"potential"`` (the learner's own, so that the shaping telescopes).
+        terminated_key: under ``"next"``, the flag that ends the potential (``[*B, 1]`` or ``[*B, n, 1]``).
 
     Called directly (``forward``, e.g. on replay-buffer data) it shapes ``("next", reward_key)``
-    with ``("next", lambda_key)`` or the root ``lambda_key``; data must not be shaped twice.
+    with ``("next", lambda_key)`` and / or the root ``lambda_key``; data must not be shaped twice.
     """
 
-    READINGS = ("next", "current")
+    READINGS = ("next", "current", "potential")
 
     def __init__(
         self,
@@ -154,6 +159,8 @@ class LambdaRewardShaping(Transform):
         lambda_key: NestedKey = ("agents", "lambda"),
         reward_key: NestedKey = ("agents", "reward"),
         reading: str = "next",
+        gamma: float | None = None,
+        terminated_key: NestedKey = "terminated",
     ):
         if (isinstance(beta, bool) or not isinstance(beta, (int, float))
                 or not (math.isfinite(beta) and beta >= 0)):
@@ -162,10 +169,16 @@ class LambdaRewardShaping(Transform):
             )
         if reading not in self.READINGS:
             raise ValueError(f"reading must be one of {list(self.READINGS)}, got {reading!r}")
+        if reading == "potential" and (isinstance(gamma, bool) or not isinstance(gamma, (int, float))
+                                       or not 0 <= gamma <= 1):
+            raise ValueError(f"reading='potential' needs the learner's discount gamma in [0, 1], got "
+                             f"gamma={gamma!r}")
         lambda_key, reward_key = _as_key(lambda_key), _as_key(reward_key)
         super().__init__(in_keys=[lambda_key], out_keys=[reward_key])
         self.beta = float(beta)
         self.reading = reading
+        self.gamma = None if gamma is None else float(gamma)
+        self.terminated_key = _as_key(terminated_key)
 
     @property
     def lambda_key(self) -> NestedKey:
@@ -175,36 +188,49 @@ class LambdaRewardShaping(Transform):
     def reward_key(self) -> NestedKey:
         return self.out_keys[0]
 
-    def _shape(self, lam_source: TensorDictBase, reward_dest: TensorDictBase) -> None:
-        lam = lam_source.get(self.lambda_key, None)
+    def _lambda(self, source: TensorDictBase) -> torch.Tensor:
+        lam = source.get(self.lambda_key, None)
         if lam is None:
             raise KeyError(
                 f"LambdaRewardShaping: {self.lambda_key!r} not found; put AStarLambda before this transform "
                 f"(Compose(AStarLambda(scenario), LambdaRewardShaping(beta)))"
             )
-        reward = reward_dest.get(self.reward_key)
-        if reward.shape != lam.shape:
+        return lam
+
+    def _shape(self, root: TensorDictBase, next_td: TensorDictBase) -> None:
+        """``reward += beta * bonus`` in ``next_td``; the bonus reads lambda where :attr:`reading` says."""
+        if self.reading == "next":
+            bonus = self._lambda(next_td)
+        elif self.reading == "current":
+            bonus = self._lambda(root)
+        else:  # potential: gamma * Phi(o') - Phi(o), Phi(o') = 0 once the episode has terminated
+            lam_next = self._lambda(next_td)
+            alive = ~next_td.get(self.terminated_key)
+            while alive.ndim < lam_next.ndim:  # a root flag [*B, 1] over the agents [*B, n, 1]
+                alive = alive.unsqueeze(-2)
+            bonus = self.gamma * lam_next * alive - self._lambda(root)
+        reward = next_td.get(self.reward_key)
+        if reward.shape != bonus.shape:
             raise ValueError(
                 f"reward {self.reward_key!r} has shape {list(reward.shape)} "
                 f"but lambda {self.lambda_key!r} has "
-                f"shape {list(lam.shape)}; they must match"
+                f"shape {list(bonus.shape)}; they must match"
             )
-        reward_dest.set(self.reward_key, reward + self.beta * lam)
+        next_td.set(self.reward_key, reward + self.beta * bonus)
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         if self.reading != "next":
             raise RuntimeError(
-                "LambdaRewardShaping(reading='current') needs the root data; it runs in _step only"
+                f"LambdaRewardShaping(reading={self.reading!r}) needs the root data; it runs in _step only"
             )
         self._shape(next_tensordict, next_tensordict)
         return next_tensordict
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        self._shape(next_tensordict if self.reading == "next" else tensordict, next_tensordict)
+        self._shape(tensordict, next_tensordict)
         return next_tensordict
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         """Shape ``("next", reward_key)`` of a batch of transitions in place."""
-        next_td = tensordict.get("next")
-        self._shape(next_td if self.reading == "next" else tensordict, next_td)
+        self._shape(tensordict, tensordict.get("next"))
         return tensordict
