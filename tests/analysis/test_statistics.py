@@ -140,3 +140,11 @@ def test_intervals_are_the_same_on_every_call_and_leave_numpy_alone():
     assert np.array_equal(np.random.get_state()[1], before)
     assert (again.difference_low, again.probability_low) == (first.difference_low, first.probability_low)
     assert central_interval({"x": x}, reps=300)["x"] == central_interval({"x": x}, reps=300)["x"]
+
+
+def test_returns_print_whole_in_the_hundreds_and_with_decimals_in_units():
+    from torchrl_damac.analysis.aggregate import display_digits
+
+    assert display_digits([144.2, -50.4]) == 0 and display_digits([-20.0, 5.0]) == 0  # Bottleneck's scale
+    assert display_digits([8.12, 7.38]) == 2 and display_digits([-0.01, 0.0]) == 2  # a VMAS task's
+    assert display_digits([float("nan")]) == 0 and display_digits([]) == 0

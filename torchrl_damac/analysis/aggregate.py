@@ -37,11 +37,19 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["EXACT_LIMIT", "Estimate", "central_interval", "probability_of_improvement", "Comparison",
-           "compare", "mann_whitney_p", "permutation_p", "Verdict", "verdict", "require_rliable"]
+__all__ = ["EXACT_LIMIT", "Estimate", "central_interval", "display_digits", "probability_of_improvement",
+           "Comparison", "compare", "mann_whitney_p", "permutation_p", "Verdict", "verdict", "require_rliable"]
 
 #: the most splits of the pooled runs the permutation tests enumerate exactly (10 vs 10: 184,756)
 EXACT_LIMIT = 200_000
+
+
+def display_digits(values, whole_from: float = 20.0) -> int:
+    """Decimals to print returns with: 0 where the largest magnitude of ``values`` is at least
+    ``whole_from`` (our scenarios' returns, in the hundreds), 2 below it (a VMAS task's, a few units)."""
+    values = np.abs(np.asarray(values, dtype=float))
+    values = values[np.isfinite(values)]
+    return 0 if not values.size or values.max() >= whole_from else 2
 
 
 def require_rliable():

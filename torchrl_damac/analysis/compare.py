@@ -157,14 +157,14 @@ def group_runs(paths: Iterable, by: Sequence[str] | None = None, baseline: str |
     return RunGroups(keys, groups, baseline)
 
 
-def _mean(values) -> str:
-    return f"{np.mean(values):.0f} ± {np.std(values, ddof=1) if len(values) > 1 else 0.0:.0f}"
+def _mean(values, digits: int) -> str:
+    return f"{np.mean(values):.{digits}f} ± {np.std(values, ddof=1) if len(values) > 1 else 0.0:.{digits}f}"
 
 
 def comparison_markdown(groups: RunGroups, reps: int = 2000, min_seeds: int = 5) -> str:
     """``comparison.md``: the groups' summary per scenario, then the verdict table of every group against
     the baseline (see the module docstring)."""
-    from .aggregate import central_interval
+    from .aggregate import central_interval, display_digits
     from .metrics import per_run_highest
     from .verdicts import Claim, decide, verdict_markdown
 
@@ -177,6 +177,7 @@ def comparison_markdown(groups: RunGroups, reps: int = 2000, min_seeds: int = 5)
         cells = {label: runs for label, runs in cells.items() if runs}
         highest = {label: per_run_highest([r.returns for r in runs]) for label, runs in cells.items()}
         central = central_interval(highest, reps=reps)
+        digits = display_digits(np.concatenate([np.asarray(v, float) for v in highest.values()]))
         lines += [f"## {scenario}", "",
                   "| group | seeds | episodes | final greedy return | highest greedy return (mean ± std) | "
                   "IQM (4+ seeds) or mean [95% CI] | final greedy success | episodes to success >= 0.5 | "
@@ -187,7 +188,8 @@ def comparison_markdown(groups: RunGroups, reps: int = 2000, min_seeds: int = 5)
             lines.append("| " + " | ".join([
                 label, ", ".join(str(r.seed) for r in runs),
                 "/".join(sorted({f"{r.episodes[-1]:.0f}" for r in runs})),
-                _mean([r.returns[-1] for r in runs]), _mean(highest[label]), central[label].format(),
+                _mean([r.returns[-1] for r in runs], digits), _mean(highest[label], digits),
+                central[label].format(digits),
                 f"{np.mean([np.mean(r.success[-3:]) for r in runs]):.2f}",
                 str(summarise_times([e.episodes for e in events], [e.censored for e in events])),
                 f"{np.mean(walls):.1f}" if walls else "-"]) + " |")

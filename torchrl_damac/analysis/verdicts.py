@@ -69,10 +69,15 @@ def _final_success(run: Run) -> float:
     return float(np.mean(run.success[-3:]))
 
 
-def _show_mean(score: Callable[[Run], float], digits: int) -> Callable[[Sequence[Run]], str]:
+def _show_mean(score: Callable[[Run], float], digits: int | None) -> Callable[[Sequence[Run]], str]:
+    """The cell's mean with ``digits`` decimals (``None``: :func:`~.aggregate.display_digits` of the
+    scores)."""
     def show(runs: Sequence[Run]) -> str:
+        from .aggregate import display_digits
+
         values = np.array([score(r) for r in runs])
-        return f"{values.mean():.{digits}f}"
+        shown = display_digits(values) if digits is None else digits
+        return f"{values.mean():.{shown}f}"
     return show
 
 
@@ -82,7 +87,7 @@ def _show_survival(runs: Sequence[Run]) -> str:
 
 
 METRICS = (
-    Metric("highest greedy return", _highest, _show_mean(_highest, 0)),
+    Metric("highest greedy return", _highest, _show_mean(_highest, None)),
     Metric("episodes to greedy success >= 0.5", _episodes_to_half, _show_survival, lower_is_better=True),
     Metric("final greedy success", _final_success, _show_mean(_final_success, 2)),
 )
@@ -194,7 +199,14 @@ def _effect(result: ClaimResult) -> str:
     c = result.comparison
     sign = -1.0 if result.metric.lower_is_better else 1.0  # back to the quantity's own sign: X - Y
     low, high = sorted((sign * c.difference_low + 0.0, sign * c.difference_high + 0.0))  # + 0.0: no "-0"
-    digits = 2 if "success" in result.metric.name and not result.metric.lower_is_better else 0
+    if result.metric.lower_is_better:  # episodes
+        digits = 0
+    elif "success" in result.metric.name:
+        digits = 2
+    else:  # returns: whole numbers in the hundreds, decimals on a task whose returns are a few units
+        from .aggregate import display_digits
+
+        digits = display_digits([c.difference, low, high])
     return f"{sign * c.difference + 0.0:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
