@@ -131,8 +131,8 @@ def test_potential_shaping_is_chosen_by_algo_lambda_shaping():
                                                              gamma=0.9), 3, 18, 5)
     assert (mappo.reward_shaping.reading, mappo.reward_shaping.gamma) == ("potential", 0.9)
     assert "potential-based" in mappo.describe()["lambda"]
-    with pytest.raises(ValueError, match=r"algo.lambda_shaping='potential' is not allowed for damac: it takes "
-                                         r"lambda in its loss"):
+    with pytest.raises(ValueError, match=r"algo.lambda_shaping='potential' is not allowed for damac: it "
+                                         r"takes lambda in its loss"):
         build_algorithm(ALGORITHMS["damac"].config_class(lambda_shaping="potential", hidden=8), 3, 18, 5)
     with pytest.raises(ValueError, match=r"algo.lambda_shaping='later' is not allowed: next \| current \| "
                                          r"potential"):

@@ -38,7 +38,8 @@ from typing import Mapping
 import numpy as np
 
 __all__ = ["EXACT_LIMIT", "Estimate", "central_interval", "display_digits", "probability_of_improvement",
-           "Comparison", "compare", "mann_whitney_p", "permutation_p", "Verdict", "verdict", "require_rliable"]
+           "Comparison", "compare", "mann_whitney_p", "permutation_p", "Verdict", "verdict",
+           "require_rliable"]
 
 #: the most splits of the pooled runs the permutation tests enumerate exactly (10 vs 10: 184,756)
 EXACT_LIMIT = 200_000
