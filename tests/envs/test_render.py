@@ -83,3 +83,26 @@ def test_frames_paint_walls_and_floor_in_the_figures_colours():
     rgb = lambda colour: tuple(round(255 * c) for c in to_rgb(colour))  # noqa: E731
     assert tuple(frame[pixel(scenario, (wx0 + wx1) / 2, (wy0 + wy1) / 2, ppu)]) == rgb(WALL_COLOUR)
     assert tuple(frame[pixel(scenario, (sx0 + sx1) / 2, (sy0 + sy1) / 2, ppu)]) == rgb(FLOOR_COLOUR)
+
+
+def test_rotated_walls_are_painted_where_their_rectangle_is():
+    """A task with walls of any direction (a VMAS task's ``wall_segments``): the frame's wall pixels are the
+    pixel centres inside each rotated rectangle, as matplotlib's point-in-polygon test finds them."""
+    from types import SimpleNamespace
+
+    from matplotlib.path import Path as PolygonPath
+
+    from torchrl_damac.domain.walls import Segment
+    from torchrl_damac.envs.render import _segment_mask, render_frames
+
+    walls = (Segment((1.0, 0.5), 1.2, 0.6, 0.1), Segment((2.2, 0.4), 0.5, -1.1, 0.3))
+    xs, ys = np.linspace(0.01, 2.99, 150), np.linspace(0.99, 0.01, 50)
+    points = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    expected = np.zeros(len(points), dtype=bool)
+    for wall in walls:
+        expected |= PolygonPath(wall.corners()).contains_points(points)
+    assert np.array_equal(_segment_mask(walls, xs, ys).reshape(-1), expected) and expected.sum() > 100
+    task = SimpleNamespace(bounds=(0.0, 0.0, 3.0, 1.0), wall_boxes=(), wall_segments=walls, agent_radius=0.05)
+    frame = render_frames(task, np.full((1, 1, 2), -5.0), np.full((1, 1, 2), -5.0), pixels_per_unit=50)[0]
+    assert (frame != frame[0, 0]).any(-1).sum() == _segment_mask(
+        walls, (np.arange(150) + 0.5) / 50, 1.0 - (np.arange(50) + 0.5) / 50).sum()

@@ -62,15 +62,18 @@ def _draw_labels(frames: np.ndarray, labels) -> None:
 def _segment_mask(segments, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Pixels ``[H, W]`` (centres ``xs [W]``, ``ys [H]``) inside any rotated wall: within half its length
     along its direction and half its thickness across it."""
-    mask = np.zeros((len(ys), len(xs)), dtype=bool)
     if not segments:
-        return mask
-    px, py = np.meshgrid(xs, ys)  # [H, W]
-    for seg in segments:  # a map has a few walls; the pixels are one array operation each
-        c, s = np.cos(seg.rotation), np.sin(seg.rotation)
-        dx, dy = px - seg.centre[0], py - seg.centre[1]
-        mask |= (np.abs(dx * c + dy * s) <= seg.length / 2) & (np.abs(-dx * s + dy * c) <= seg.thickness / 2)
-    return mask
+        return np.zeros((len(ys), len(xs)), dtype=bool)
+    # one [S, 1, 1] column per wall against the pixels' [1, H, W]
+    centre = np.array([seg.centre for seg in segments], dtype=np.float64)  # [S, 2]
+    rotation, length, thickness = (
+        np.array([getattr(seg, k) for seg in segments], dtype=np.float64)[:, None, None]
+        for k in ("rotation", "length", "thickness"))
+    c, s = np.cos(rotation), np.sin(rotation)
+    dx = xs[None, None, :] - centre[:, 0, None, None]  # [S, 1, W]
+    dy = ys[None, :, None] - centre[:, 1, None, None]  # [S, H, 1]
+    inside = (np.abs(dx * c + dy * s) <= length / 2) & (np.abs(-dx * s + dy * c) <= thickness / 2)
+    return inside.any(0)
 
 
 def render_frames(scenario: Scenario, pos: np.ndarray, goal: np.ndarray, pixels_per_unit: int = 64,

@@ -89,8 +89,8 @@ def vmas_task(env) -> VmasTask:
         raise TypeError("vmas_task needs an env of make_vmas_task_env (a VmasEnv with a StepCounter and a "
                         f"VmasLambda), got {type(env).__name__}")
     core, _ = _vmas()
-    agents = [a for a in _simulator(env).world.agents]
-    agents = [agents[i] for i in lam._agents]
+    world_agents = _simulator(env).world.agents
+    agents = [world_agents[i] for i in lam._agents]
     goal_radii = [a.goal.shape.radius for a in agents
                   if isinstance(getattr(getattr(a, "goal", None), "shape", None), core.Sphere)]
     wall_map = lam.field.scenario

@@ -58,14 +58,15 @@ class EpisodeAccounting:
         if losses:  # kept on the device: read (one host synchronisation) only when an episode ends
             keys = [k for k in losses[0] if k != "gradient_steps"]
             self.last_losses = {k: _mean([d[k] for d in losses if k in d]) for k in keys}
-        done = batch.get(("next", "done"))[..., 0]  # [E, T]
-        if bool(done[:, :-1].any()):  # e.g. a VMAS scenario that ends its episodes itself
+        steps_done = batch.get(("next", "done"))[..., 0]  # [E, T]
+        done = steps_done[:, -1]  # episodes end on a batch's last step (lockstep envs)
+        early, any_done = torch.stack((steps_done[:, :-1].any(), done.any())).tolist()  # one host sync
+        if early:  # e.g. a VMAS scenario that ends its episodes itself
             raise ValueError(
                 "an episode ended before the last step of its batch: the training loop runs episodes of a "
                 "fixed length (env.max_steps) that end together on a batch's last step; turn off the env's "
                 "own termination (VMAS: e.g. env.scenario_kwargs.done_on_completion=false)")
-        done = done[:, -1]  # episodes end on a batch's last step (lockstep envs)
-        if not bool(done.any()):
+        if not any_done:
             return []
         losses_now = {k: float(v[self.replica] if torch.is_tensor(v) and v.ndim else v)
                       for k, v in self.last_losses.items()}

@@ -114,11 +114,12 @@ def scenario_of(env):
     return vmas_task(env)
 
 
-def separate_episode_stream(cfg: RunConfig):
+def separate_episode_stream(vmas: bool):
     """A context in which building, seeding and running an env leaves the training env's episodes alone:
-    VMAS's envs share one random state (:func:`~torchrl_damac.integrations.vmas_task.keep_vmas_stream`);
-    our envs each have their own generator (nothing to do)."""
-    if cfg.env.name != VMAS:
+    VMAS's envs (``vmas``: ``cfg.env.name == "vmas"``, or :func:`is_vmas` of the env) share one random state
+    (:func:`~torchrl_damac.integrations.vmas_task.keep_vmas_stream`); our envs each have their own generator
+    (nothing to do)."""
+    if not vmas:
         return contextlib.nullcontext()
     from ..integrations.vmas_task import keep_vmas_stream
 

@@ -258,11 +258,7 @@ class RunConfig:
                                                     and e.lambda_resolution > 0):
             bad("env.lambda_resolution", e.lambda_resolution, "must be a finite number > 0 (lambda's grid "
                 "cell side, world units) or null (one agent diameter)")
-        steps = self.train.steps_per_batch
-        if steps is not None and e.max_steps % steps:
-            divisors = [d for d in range(1, min(e.max_steps, 50) + 1) if e.max_steps % d == 0]
-            bad("train.steps_per_batch", steps, f"it must divide the episode length env.max_steps="
-                f"{e.max_steps} (so that episodes end on batch ends); divisors are {divisors}, or null")
+        self._check_batch_length(e.max_steps)
 
     def _validate_scenario(self) -> None:
         """Build the scenario and its lambda field once: a bad map, area letter, unreachable goal or
@@ -295,12 +291,16 @@ class RunConfig:
                                  f"not {scenario.n_agents}")
             raise ValueError(f"config env.n_agents={scenario.n_agents} is not allowed: "
                              f"must be <= {capacity} (what {scenario.name}'s spawn areas fit)")
+        self._check_batch_length(scenario.max_steps)
+
+    def _check_batch_length(self, max_steps: int) -> None:
+        """``train.steps_per_batch`` must divide the episode length, so that episodes end on batch ends."""
         steps = self.train.steps_per_batch
-        if steps is not None and scenario.max_steps % steps:
-            divisors = [d for d in range(1, min(scenario.max_steps, 50) + 1) if scenario.max_steps % d == 0]
+        if steps is not None and max_steps % steps:
+            divisors = [d for d in range(1, min(max_steps, 50) + 1) if max_steps % d == 0]
             raise ValueError(
                 f"config train.steps_per_batch={steps} is not allowed: it must divide the episode length "
-                f"{scenario.max_steps} (so that episodes end on batch ends); divisors are {divisors}, "
+                f"{max_steps} (so that episodes end on batch ends); divisors are {divisors}, "
                 "or null for the largest up to 10"
             )
 

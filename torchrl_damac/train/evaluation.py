@@ -1,7 +1,6 @@
 """Greedy evaluation on fixed seeds, the same for every algorithm: metrics, heatmap positions, the GIF."""
 from __future__ import annotations
 
-import contextlib
 import os
 from pathlib import Path
 
@@ -28,14 +27,9 @@ def greedy_rollout(env, policy, steps: int, seed: int) -> TensorDictBase:
     Our envs draw from their own generator; VMAS's envs share one random state, so there the evaluation
     runs on a copy of it and leaves the training env's episodes as they were
     (:func:`~torchrl_damac.integrations.vmas_task.keep_vmas_stream`)."""
-    from .builders import is_vmas
+    from .builders import is_vmas, separate_episode_stream
 
-    keep = contextlib.nullcontext()
-    if is_vmas(env):
-        from ..integrations.vmas_task import keep_vmas_stream
-
-        keep = keep_vmas_stream()
-    with keep, set_exploration_type(ExplorationType.DETERMINISTIC):
+    with separate_episode_stream(is_vmas(env)), set_exploration_type(ExplorationType.DETERMINISTIC):
         env.set_seed(seed)
         return env.rollout(steps, policy, break_when_any_done=False)
 

@@ -57,7 +57,7 @@ from .callbacks import CallbackHub, adopt_header, build_callbacks
 from .checkpoints import (BEST_INFO, BEST_POLICY, BEST_SNAPSHOT, SNAPSHOT_DIR, buffer_state,
                           drop_snapshots_after, is_snapshot, prune_snapshots, read_checkpoint, restore_buffer,
                           run_dir_of, snapshot_path, write_checkpoint)
-from .config import RunConfig
+from .config import VMAS, RunConfig
 from .evaluation import (EVAL_COLUMNS, episode_track, evaluation_summary, greedy_rollout, heatmap_positions,
                          write_rollout_gif)
 from ..analysis.video import episode_frames
@@ -119,7 +119,7 @@ class Trainer:
         tune_cpu_runtime()  # flush denormals, keep freed memory (see torchrl_damac/runtime.py)
         torch.manual_seed(cfg.seed)
         self.env = build_env(cfg, R * cfg.env.num_envs, seed=cfg.seed)  # replica-major rollouts
-        with separate_episode_stream(cfg):  # VMAS: the evaluation env leaves the training episodes alone
+        with separate_episode_stream(cfg.env.name == VMAS):  # the evaluation env leaves training's alone
             self.eval_env = build_env(cfg, R * t.eval_episodes, seed=t.eval_seed)
         if not is_vmas(self.eval_env):  # every replica on the single run's evaluation episodes (VMAS's
             self.eval_env.base_env.repeat_episodes = R  # replicas share one stream: integrations/vmas_task)
