@@ -26,9 +26,11 @@ Scales (``SCALES`` below says exactly what each runs):
 
 * ``smoke``: tiny runs of every method, for CI (minutes);
 * ``small``: sized for about four hours on a 2-core machine;
-* ``verdict``: what decides the paper's claims on Bottleneck: every method at beta 0 and 1 (the baselines'
+* ``verdict``: what decides the paper's claims: on Bottleneck every method at beta 0 and 1 (the baselines'
   "+ lambda" rows), 5 seeds (10 for DAMAC's beta 0 / 1, the lambda headline), under the paper's preset
-  and under the tuned off-policy schedule (:data:`TUNED`); runs in parts over several sittings;
+  and under the tuned off-policy schedule (:data:`TUNED`); on Crossing Corridor the methods that learn
+  there (MAPPO, DAMAC with the entropy bonus) at beta 0 and 1, 5 seeds, 1500 episodes; runs in parts over
+  several sittings (``--scenarios`` and ``--methods`` pick a part);
 * ``corridor_probe``: one seed each of MAPPO and DAMAC with the entropy bonus, with and without lambda,
   3000 episodes on Crossing Corridor: the budget at which some method learns there;
 * ``paper``: the paper's protocol, 10k episodes and 6 seeds (section V), for a cluster.
@@ -76,6 +78,7 @@ class Scale:
         baseline_betas: the baselines' betas (0: the bare baseline; 1: its "+ lambda" row).
         seeds_by_method: ``{(scenario, method): seeds}``, where a method runs other seeds than its scenario's.
         methods: the ``method=`` names the scale runs (None: all).
+        methods_by_scenario: ``{scenario: method names}``, where a scenario runs only some of ``methods``.
         tuned: overrides of a second schedule for :data:`TUNED_METHODS` (``runs/tuned``), or None.
         long_table: whether Table II (Crossing Corridor with longer episodes) runs.
     """
@@ -93,6 +96,7 @@ class Scale:
     baseline_betas: tuple[float, ...] = (0.0,)
     seeds_by_method: dict = field(default_factory=dict)
     methods: tuple[str, ...] | None = None
+    methods_by_scenario: dict = field(default_factory=dict)
     tuned: tuple[str, ...] | None = None
     long_table: bool = True
 
@@ -126,10 +130,14 @@ SCALES = {
     # the tuned schedule. Measured cost per seed at 1000 episodes, two runs at a time on the 2-core machine:
     # about 15-35 min for the off-policy methods, 6 for COMA, 3 for MAPPO; about 10 h a schedule with
     # --side-by-side (run it again to go on: finished runs are skipped)
+    # Crossing Corridor: the methods that learn there, 1500 episodes (MAPPO, seed 0: greedy success 0.46 at
+    # 1000 episodes in 255 s; DAMAC with the entropy bonus costs several times as much a Crossing Corridor
+    # episode)
     "verdict": Scale(
-        seeds=(0, 1, 2, 3, 4), episodes={"bottleneck": 1000}, betas=(0.0, 1.0), baseline_betas=(0.0, 1.0),
-        long_steps=0, long_episodes=0, long_table=False,
+        seeds=(0, 1, 2, 3, 4), episodes={"bottleneck": 1000, "crossing_corridor": 1500}, betas=(0.0, 1.0),
+        baseline_betas=(0.0, 1.0), long_steps=0, long_episodes=0, long_table=False,
         seeds_by_method={("bottleneck", m): tuple(range(10)) for m in DAMAC_METHODS}, tuned=TUNED,
+        methods_by_scenario={"crossing_corridor": ("mappo", "damac_ent")},
         overrides=("experiment=paper", "train.eval_every=40", "train.checkpoint_every=100", *_QUIET)),
     # Crossing Corridor: where does some method reach greedy success >= 0.5? MAPPO took 255 s for 1000
     # episodes of seed 0 there (success 0.46 at 1000); DAMAC's Crossing Corridor episodes cost several times
@@ -162,9 +170,10 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None,
     from torchrl_damac.algorithms import ALGORITHMS
     from torchrl_damac.train.app import method_algorithm
 
-    def keep(names):
+    def keep(names, scenario):
+        own = scale.methods_by_scenario.get(scenario)
         return [m for m in names if (methods is None or m in methods)
-                and (scale.methods is None or m in scale.methods)]
+                and (scale.methods is None or m in scale.methods) and (own is None or m in own)]
 
     commands = []
 
@@ -197,10 +206,10 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None,
     def main_group(group: str, scenario: str, names, extra=()):
         steps = scale.max_steps.get(scenario)
         length = [f"env.max_steps={steps}"] if steps else []
-        add(group, keep([m for m in DAMAC_METHODS if m in names]), scenario, scale.episodes[scenario],
-            [betas(scale.betas), *length, *extra])
+        add(group, keep([m for m in DAMAC_METHODS if m in names], scenario), scenario,
+            scale.episodes[scenario], [betas(scale.betas), *length, *extra])
         baseline_betas = [betas(scale.baseline_betas)] if scale.baseline_betas != (0.0,) else []
-        add(group, keep([m for m in BASELINES if m in names]), scenario, scale.episodes[scenario],
+        add(group, keep([m for m in BASELINES if m in names], scenario), scenario, scale.episodes[scenario],
             [*baseline_betas, *length, *extra])
 
     scenarios = [s for s in scenarios if s in scale.episodes]
@@ -208,8 +217,9 @@ def sweeps(scale: Scale, out: Path, scenarios=SCENARIOS, methods=None,
         main_group("main", scenario, DAMAC_METHODS + BASELINES)
     if "crossing_corridor" in scenarios and scale.long_table:
         long = [f"env.max_steps={scale.long_steps}"]
-        add("long", keep(DAMAC_METHODS), "crossing_corridor", scale.long_episodes, ["algo.beta=0,1", *long])
-        add("long", keep(BASELINES), "crossing_corridor", scale.long_episodes, long)
+        add("long", keep(DAMAC_METHODS, "crossing_corridor"), "crossing_corridor", scale.long_episodes,
+            ["algo.beta=0,1", *long])
+        add("long", keep(BASELINES, "crossing_corridor"), "crossing_corridor", scale.long_episodes, long)
     if scale.tuned:
         for scenario in scenarios:
             main_group("tuned", scenario, TUNED_METHODS, scale.tuned)

@@ -169,15 +169,21 @@ def test_the_verdict_scale_runs_the_claims_seeds_and_the_tuned_schedule(capsys):
     reproduce.main(["--scale", "verdict", "--dry-run", "--side-by-side"])
     commands = [dict(w.split("=", 1) for w in shlex.split(line)[4:] if "=" in w)
                 for line in capsys.readouterr().out.splitlines()]
-    by_methods = {(c["hydra.sweep.dir"].rsplit("/", 1)[1], c["method"]): c for c in commands}
-    assert sorted(by_methods) == [("main", "damac,damac_ent"), ("main", "maac,coma,maddpg"),
-                                  ("main", "mappo"), ("tuned", "damac,damac_ent"), ("tuned", "maac,maddpg")]
-    for (group, methods), c in by_methods.items():
-        assert c["env"] == "bottleneck" and c["algo.beta"] == "0,1" and c["train.episodes"] == "1000"
-        assert c["experiment"] == "paper"
-        # the lambda headline: 10 seeds of DAMAC's beta 0 and 1; 5 of every other method
+    by_methods = {(c["env"], c["hydra.sweep.dir"].rsplit("/", 1)[1], c["method"]): c for c in commands}
+    assert sorted(by_methods) == [
+        ("bottleneck", "main", "damac,damac_ent"), ("bottleneck", "main", "maac,coma,maddpg"),
+        ("bottleneck", "main", "mappo"), ("bottleneck", "tuned", "damac,damac_ent"),
+        ("bottleneck", "tuned", "maac,maddpg"),
+        # Crossing Corridor: only the methods that learn there
+        ("crossing_corridor", "main", "damac_ent"), ("crossing_corridor", "main", "mappo"),
+        ("crossing_corridor", "tuned", "damac_ent")]
+    for (env, group, methods), c in by_methods.items():
+        assert c["algo.beta"] == "0,1" and c["experiment"] == "paper"
+        assert c["train.episodes"] == ("1000" if env == "bottleneck" else "1500")
+        # the lambda headline: 10 seeds of DAMAC's beta 0 and 1 on Bottleneck; 5 of every other cell
         seeds = c.get("train.num_seeds") or str(len(c["seed"].split(",")))
-        assert seeds == ("10" if methods.startswith("damac") else "5"), (group, methods)
+        headline = env == "bottleneck" and methods.startswith("damac")
+        assert seeds == ("10" if headline else "5"), (env, group, methods)
         assert c.get("algo.tau") == ("0.005" if group == "tuned" else None)
 
 
