@@ -8,6 +8,7 @@ defaults:
 name: vmas
 scenario: give_way        # give_way | passage | multi_give_way | ... (VMAS's scenarios whose agents have goals)
 scenario_kwargs: {}       # the scenario's own options (VMAS's make_env **kwargs)
+ignore_scenario_done: false  # true: drop the scenario's own episode end (passage needs it)
 max_steps: 200            # episode length (StepCounter marks it truncated); give_way needs ~160 steps at full speed
 num_envs: 8               # parallel rollouts
 lambda_resolution: null   # lambda grid cell side; null: one agent diameter (finer where a thin wall needs it)

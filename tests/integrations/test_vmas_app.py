@@ -177,6 +177,55 @@ def test_an_episode_that_ends_early_is_refused():
         EpisodeAccounting(Task()).add(batch, [], {"episodes": 0, "env_steps": 8, "updates": 0})
 
 
+def _passage_with_agents_on_their_goals(ignore_scenario_done: bool):
+    """passage, 2 envs, 4-step episodes, every agent moved onto its goal after the reset: VMAS's done() is
+    true at the first step (passage ends its episodes when every agent is at its goal)."""
+    from torchrl_damac.integrations.vmas_task import make_vmas_task_env
+
+    env = make_vmas_task_env("passage", 2, max_steps=4, seed=0, ignore_scenario_done=ignore_scenario_done)
+    td = env.reset()
+    for agent in env.base_env._env.world.agents:
+        agent.set_pos(agent.goal.state.pos.clone(), batch_index=None)
+        agent.set_vel(torch.zeros_like(agent.state.vel), batch_index=None)
+    td["agents", "action"] = torch.zeros(2, 5, dtype=torch.long)  # VMAS's discrete action 0: stay
+    return env, td
+
+
+def test_passage_ends_its_own_episodes_and_ignore_scenario_done_runs_them_to_max_steps():
+    pytest.importorskip("vmas")
+    env, td = _passage_with_agents_on_their_goals(ignore_scenario_done=False)
+    first = env.step(td)["next"]
+    assert first["terminated"].all() and first["done"].all() and not first["truncated"].any()
+
+    env, td = _passage_with_agents_on_their_goals(ignore_scenario_done=True)
+    ends = []
+    for _ in range(4):
+        td = env.step(td)
+        ends.append(torch.stack([td["next", k][:, 0] for k in ("done", "terminated", "truncated")]))
+        td = td["next"].clone()
+        td["agents", "action"] = torch.zeros(2, 5, dtype=torch.long)
+    ends = torch.stack(ends)  # [4 steps, (done, terminated, truncated), 2 envs]
+    assert not ends[:, 1].any()  # the scenario's end is cleared at every step
+    assert not ends[:3, 0].any() and ends[3, 0].all() and ends[3, 2].all()  # the time limit ends it
+
+
+def test_ignore_scenario_done_is_a_vmas_key():
+    cfg = to_run_config(compose_cfg([*VMAS, "env.scenario=passage", "env.ignore_scenario_done=true"]))
+    assert cfg.env.ignore_scenario_done is True
+    with pytest.raises(ValueError, match=r"env.ignore_scenario_done=True is not allowed: only read with "
+                                         r"env.name=vmas"):
+        to_run_config(compose_cfg(["env=bottleneck", "env.ignore_scenario_done=true"]))
+
+
+def test_passage_trains_from_the_app_with_ignore_scenario_done(tmp_path):
+    pytest.importorskip("vmas")
+    cfg = to_run_config(compose_cfg([*VMAS, *TINY, "env.scenario=passage", "env.ignore_scenario_done=true",
+                                     "method=mappo", "algo.beta=1"]))
+    run(cfg, tmp_path)
+    rows = read_rows(tmp_path / "train.csv")
+    assert len(rows) == 8 and json.loads((tmp_path / "finished.json").read_text())["episodes"] == 8
+
+
 def test_seeds_start_from_different_networks_and_episodes(tmp_path):
     """The training env's episodes follow the run's seed, not the evaluation env built after it (VMAS's
     envs share one random state)."""

@@ -17,7 +17,11 @@ What differs from our scenarios (``docs/guide/lambda_any_env.md``, "VMAS from th
   ``train.eval_seed``. Seeds side by side (``train.num_seeds``) are one env, so one stream: replica ``r``
   starts from the networks of seed ``seed + r`` but not from its episodes;
 * a checkpoint holds no simulator state: a resumed run continues the networks, optimisers, replay and
-  counters exactly, and its next episodes are new draws.
+  counters exactly, and its next episodes are new draws;
+* the app's episodes all last ``max_steps``. A scenario that ends its own episodes (``passage`` once every
+  agent is at its goal, ``give_way`` with ``done_on_completion=True``) runs with
+  ``ignore_scenario_done=True``: :class:`DropScenarioDone` clears the scenario's end, the agents go on (at
+  their goals, where these scenarios' distance rewards are 0), and the episode ends at ``max_steps``.
 """
 from __future__ import annotations
 
@@ -25,11 +29,14 @@ import contextlib
 import copy
 from dataclasses import dataclass
 
+from tensordict import TensorDictBase
+from torchrl.envs import Transform
+
 from ..domain.walls import Segment
 from ..scenario import Box
 from .vmas import VmasLambda, _simulator, _vmas
 
-__all__ = ["GROUP", "VmasTask", "keep_vmas_stream", "make_vmas_task_env", "vmas_task"]
+__all__ = ["DropScenarioDone", "GROUP", "VmasTask", "keep_vmas_stream", "make_vmas_task_env", "vmas_task"]
 
 #: the agent group the app's algorithms read (``("agents", "observation")``, ...)
 GROUP = "agents"
@@ -77,6 +84,27 @@ def keep_vmas_stream():
         state[:] = saved  # in place: VMAS's decorators hold this list
 
 
+class DropScenarioDone(Transform):
+    """Clear the base env's own end of episode at every step: ``("next", "done")`` and
+    ``("next", "terminated")`` (``[B, 1]``, VMAS's ``done()``) become False, so that a ``StepCounter`` after
+    this transform ends every episode at its ``max_steps`` (``truncated``) and parallel envs stay in
+    lockstep. For a scenario whose own end means "every agent is at its goal" (``passage``), running on
+    changes little: an agent that stays at its goal earns no distance reward there.
+    """
+
+    def __init__(self, done_keys=("done", "terminated")):
+        super().__init__(in_keys=[], out_keys=[])
+        self.done_keys = tuple(done_keys)
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        for key in self.done_keys:
+            next_tensordict.set(key, next_tensordict.get(key).zero_())
+        return next_tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict
+
+
 def vmas_task(env) -> VmasTask:
     """The :class:`VmasTask` of an env made by :func:`make_vmas_task_env` (read from its ``VmasLambda``
     and ``StepCounter``)."""
@@ -107,13 +135,16 @@ def vmas_task(env) -> VmasTask:
 
 
 def make_vmas_task_env(scenario: str, num_envs: int, *, max_steps: int, seed: int | None = None,
-                       device="cpu", scenario_kwargs: dict | None = None, lambda_kwargs: dict | None = None):
+                       device="cpu", scenario_kwargs: dict | None = None, lambda_kwargs: dict | None = None,
+                       ignore_scenario_done: bool = False):
     """``TransformedEnv(VmasEnv(scenario, continuous_actions=False), Compose(StepCounter(max_steps),
     VmasLambda(write_positions=True)))``: the training app's VMAS env.
 
     Args:
         scenario: a VMAS scenario name (``"give_way"``, ``"passage"``...).
         num_envs: parallel environments; ``max_steps``: the episode length (``truncated`` after it).
+        ignore_scenario_done: put :class:`DropScenarioDone` before the ``StepCounter``: the scenario's own
+            end of episode is cleared and every episode lasts ``max_steps``.
         seed, device: VmasEnv's; ``scenario_kwargs``: the scenario's own options (VMAS's ``**kwargs``).
         lambda_kwargs: :class:`~torchrl_damac.integrations.vmas.VmasLambda`'s options (``cell_size``,
             ``connectivity``, ``floor``...).
@@ -136,4 +167,5 @@ def make_vmas_task_env(scenario: str, num_envs: int, *, max_steps: int, seed: in
         raise ValueError(f"VMAS scenario {scenario!r} has the agent groups {sorted(base.group_map)}; the "
                          f"training app trains one group named {GROUP!r} (VMAS's default grouping)")
     lam = VmasLambda(base, write_positions=True, **(lambda_kwargs or {}))
-    return TransformedEnv(base, Compose(StepCounter(max_steps=max_steps), lam))
+    drop = [DropScenarioDone()] if ignore_scenario_done else []
+    return TransformedEnv(base, Compose(*drop, StepCounter(max_steps=max_steps), lam))

@@ -65,7 +65,7 @@ class EpisodeAccounting:
             raise ValueError(
                 "an episode ended before the last step of its batch: the training loop runs episodes of a "
                 "fixed length (env.max_steps) that end together on a batch's last step; turn off the env's "
-                "own termination (VMAS: e.g. env.scenario_kwargs.done_on_completion=false)")
+                "own end of episode (env=vmas: env.ignore_scenario_done=true)")
         if not any_done:
             return []
         losses_now = {k: float(v[self.replica] if torch.is_tensor(v) and v.ndim else v)

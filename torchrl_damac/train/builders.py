@@ -88,7 +88,7 @@ def build_env(cfg: RunConfig, num_envs: int, seed: int):
 
         return make_vmas_task_env(
             cfg.env.scenario, num_envs, max_steps=cfg.env.max_steps, seed=seed, device=cfg.device,
-            scenario_kwargs=dict(cfg.env.scenario_kwargs),
+            scenario_kwargs=dict(cfg.env.scenario_kwargs), ignore_scenario_done=cfg.env.ignore_scenario_done,
             lambda_kwargs={**lambda_kwargs, "cell_size": cfg.env.lambda_resolution})
     if cfg.env.lambda_resolution is not None:
         lambda_kwargs["resolution"] = cfg.env.lambda_resolution

@@ -72,6 +72,9 @@ class EnvConfig:
     # env=vmas: a VMAS scenario (the vmas extra), its own options, and no map file
     scenario: Optional[str] = None  # give_way | passage | multi_give_way | ... (only with env.name=vmas)
     scenario_kwargs: Dict[str, Any] = field(default_factory=dict)  # VMAS's scenario options (**kwargs)
+    # env=vmas: true clears the scenario's own end of episode (passage: every agent at its goal), so that
+    # every episode lasts env.max_steps, as the training loop needs
+    ignore_scenario_done: bool = False
 
 
 @dataclass
@@ -148,9 +151,10 @@ class RunConfig:
             bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), "
                 f"{CUSTOM} with env.map_file=PATH (a map file of your own), or {VMAS} with "
                 "env.scenario=NAME (a VMAS scenario)")
-        if e.name != VMAS and (e.scenario is not None or e.scenario_kwargs):
-            key, value = ("env.scenario", e.scenario) if e.scenario is not None else (
-                "env.scenario_kwargs", dict(e.scenario_kwargs))
+        if e.name != VMAS and (e.scenario is not None or e.scenario_kwargs or e.ignore_scenario_done):
+            key, value = (("env.scenario", e.scenario) if e.scenario is not None else
+                          ("env.scenario_kwargs", dict(e.scenario_kwargs)) if e.scenario_kwargs else
+                          ("env.ignore_scenario_done", e.ignore_scenario_done))
             bad(key, value, f"only read with env.name={VMAS} (a VMAS scenario), and env.name={e.name} is "
                 "one of ours; give env=vmas env.scenario=NAME, or leave it out")
         if e.name == VMAS:
