@@ -28,9 +28,10 @@ Scales (``SCALES`` below says exactly what each runs):
 * ``small``: sized for about four hours on a 2-core machine;
 * ``verdict``: what decides the paper's claims: on Bottleneck every method at beta 0 and 1 (the baselines'
   "+ lambda" rows), 5 seeds (10 for DAMAC's beta 0 / 1, the lambda headline), under the paper's preset
-  and under the tuned off-policy schedule (:data:`TUNED`); on Crossing Corridor the methods that learn
-  there (MAPPO, DAMAC with the entropy bonus) at beta 0 and 1, 5 seeds, 1500 episodes; runs in parts over
-  several sittings (``--scenarios`` and ``--methods`` pick a part);
+  and under the tuned off-policy schedule (:data:`TUNED`); on Crossing Corridor MAPPO (which learns there)
+  and DAMAC with the entropy bonus (not yet shown to learn there: ``corridor_probe`` decides) at beta 0
+  and 1, 5 seeds, 1500 episodes; runs in parts over several sittings (``--scenarios`` and ``--methods``
+  pick a part);
 * ``corridor_probe``: one seed each of MAPPO and DAMAC with the entropy bonus, with and without lambda,
   3000 episodes on Crossing Corridor: the budget at which some method learns there;
 * ``paper``: the paper's protocol, 10k episodes and 6 seeds (section V), for a cluster.
@@ -130,9 +131,9 @@ SCALES = {
     # the tuned schedule. Measured cost per seed at 1000 episodes, two runs at a time on the 2-core machine:
     # about 15-35 min for the off-policy methods, 6 for COMA, 3 for MAPPO; about 10 h a schedule with
     # --side-by-side (run it again to go on: finished runs are skipped)
-    # Crossing Corridor: the methods that learn there, 1500 episodes (MAPPO, seed 0: greedy success 0.46 at
-    # 1000 episodes in 255 s; DAMAC with the entropy bonus costs several times as much a Crossing Corridor
-    # episode)
+    # Crossing Corridor, 1500 episodes: MAPPO learns there (seed 0: greedy success 0.46 at 1000 episodes in
+    # 255 s); DAMAC with the entropy bonus is the off-policy candidate, not yet shown to learn there (about
+    # 0.5 episodes/s, some 50 min a 1500-episode run; runs at tau 0.001 learned nothing by 800 episodes)
     "verdict": Scale(
         seeds=(0, 1, 2, 3, 4), episodes={"bottleneck": 1000, "crossing_corridor": 1500}, betas=(0.0, 1.0),
         baseline_betas=(0.0, 1.0), long_steps=0, long_episodes=0, long_table=False,
