@@ -231,9 +231,14 @@ class WallMapLambda(Transform):
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
         position, goal = self.read_positions(next_tensordict)
-        lam = self.lookup(position, goal, self.layout_of(next_tensordict))
-        next_tensordict.set(self.out_key, lam.unsqueeze(-1))
+        self.write_lambda(next_tensordict, position, goal)
         return next_tensordict
+
+    def write_lambda(self, tensordict: TensorDictBase, position: torch.Tensor, goal: torch.Tensor) -> None:
+        """Set lambda, ``[*batch, n_agents, 1]``, under ``out_key`` from positions and goals ``[*batch,
+        n_agents, 2]``; subclasses that write more (VMAS's positions) extend it."""
+        lam = self.lookup(position, goal, self.layout_of(tensordict))
+        tensordict.set(self.out_key, lam.unsqueeze(-1))
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         _, goal = self.read_positions(tensordict_reset)

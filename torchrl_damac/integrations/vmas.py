@@ -354,13 +354,11 @@ class VmasLambda(WallMapLambda):
     def layout_of(self, tensordict: TensorDictBase) -> torch.Tensor:
         return self.env_layout
 
-    def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        position, goal = self.read_positions(next_tensordict)
-        next_tensordict.set(self.out_key, self.lookup(position, goal, self.env_layout).unsqueeze(-1))
+    def write_lambda(self, tensordict: TensorDictBase, position: torch.Tensor, goal: torch.Tensor) -> None:
+        super().write_lambda(tensordict, position, goal)
         if self.write_positions:  # fresh tensors (torch.stack), not views of the simulator's state
-            next_tensordict.set(self.position_key, position)
-            next_tensordict.set(self.goal_key, goal)
-        return next_tensordict
+            tensordict.set(self.position_key, position)
+            tensordict.set(self.goal_key, goal)
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
         self.refresh_layouts()
