@@ -12,11 +12,13 @@ seed: 0                 # seeds networks, env starts and sampling
 device: cpu             # cpu | cuda | cuda:K | mps
 resume: null            # a run directory (or its checkpoint.pt) to continue exactly; auto: this run's own directory, if it has a checkpoint (sweeps)
 
+# run directories: outputs/<env>/<algo>_beta<beta>/seed<k>/<date>, <env> the map (bottleneck), or with the
+# VMAS scenario or the map file's stem (vmas_give_way, custom_two_doors: torchrl_damac.train.config.run_dir_env)
 hydra:
   run:
-    dir: outputs/${env.name}/${algo.name}_beta${algo.beta}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
+    dir: outputs/${damac_env_dir:${env.name},${oc.select:env.scenario,null},${oc.select:env.map_file,null}}/${algo.name}_beta${algo.beta}/seed${seed}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${env.name}/${algo.name}_beta${algo.beta}/seed${seed}
+    subdir: ${damac_env_dir:${env.name},${oc.select:env.scenario,null},${oc.select:env.map_file,null}}/${algo.name}_beta${algo.beta}/seed${seed}
   job:
     chdir: false

@@ -79,6 +79,21 @@ def _app(run_dir, *overrides):
 
 
 @pytest.mark.slow  # launches the app in a subprocess
+@pytest.mark.parametrize("overrides, env_dir", [
+    (["env=bottleneck"], "bottleneck"),
+    (["env=crossing_corridor"], "crossing_corridor"),
+    (["env=custom", "env.map_file=docs/maps/two_doors.txt"], "custom_two_doors"),
+    (["env=vmas", "env.scenario=passage"], "vmas_passage"),
+])
+def test_run_directories_name_the_scenario_so_a_sweep_over_scenarios_does_not_collide(overrides, env_dir):
+    register_configs()
+    with initialize_config_module(config_module="torchrl_damac.conf", version_base="1.3"):
+        hydra_cfg = compose(config_name="config", overrides=["seed=3", "algo.beta=2", *overrides],
+                            return_hydra_config=True).hydra
+    assert hydra_cfg.sweep.subdir == f"{env_dir}/damac_beta2.0/seed3"
+    assert hydra_cfg.run.dir.startswith(f"outputs/{env_dir}/damac_beta2.0/seed3/")
+
+
 def test_auto_resume_starts_continues_skips_and_refuses_another_run(tmp_path):
     run_dir = tmp_path / "run"
     first = _app(run_dir, "train.episodes=2")

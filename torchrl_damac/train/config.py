@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Dict, List, Optional
 
 import torch
@@ -24,7 +25,8 @@ from ..algorithms import ALGORITHMS, AlgoConfig, DamacConfig, config_class
 from ..scenario import MAPS_DIR, SCENARIOS
 
 __all__ = ["AlgoConfig", "EnvConfig", "LoggerConfig", "RunConfig", "TrainConfig", "ALGORITHMS",
-           "LOGGER_EXTRAS", "check_runnable", "register_configs", "run_schema", "to_run_config"]
+           "LOGGER_EXTRAS", "check_runnable", "register_configs", "run_dir_env", "run_schema",
+           "to_run_config"]
 #: ``env.name`` of a scenario read from ``env.map_file``
 CUSTOM = "custom"
 #: ``env.name`` of a VMAS scenario (``env.scenario``), trained through TorchRL's ``VmasEnv``
@@ -364,12 +366,27 @@ def run_schema(algo_name: str = "damac"):
     return OmegaConf.structured(RunConfig(algo=config_class(algo_name)()))
 
 
+def run_dir_env(name: str, scenario: Optional[str] = None, map_file: Optional[str] = None) -> str:
+    """The env part of a run's directory (``hydra.run.dir``, ``hydra.sweep.subdir``, resolver
+    ``damac_env_dir``): the map's name (``bottleneck``), with the VMAS scenario (``vmas_give_way``) or the
+    map file's stem (``custom_two_doors``) where ``env.name`` alone does not say which, so that a sweep over
+    scenarios or map files writes each into a directory of its own."""
+    if scenario:
+        return f"{name}_{scenario}"
+    if map_file:
+        return f"{name}_{Path(str(map_file)).stem}"
+    return name
+
+
 def register_configs() -> None:
     """Store the schemas in Hydra's ConfigStore, an ``env`` entry per map of the maps folder
     (``env=<stem>``, read from the folder at each call: a new map is one file) and a ``method`` entry per
-    algorithm (``method=maac``: the algorithm at its defaults); the app calls it before composing."""
+    algorithm (``method=maac``: the algorithm at its defaults), and register the ``damac_env_dir``
+    resolver of the run directories (:func:`run_dir_env`); the app calls it before composing."""
     from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
 
+    OmegaConf.register_new_resolver("damac_env_dir", run_dir_env, replace=True)
     cs = ConfigStore.instance()
     # the group default merges any algorithm config over the base class (its fields are those of algo.name)
     cs.store(name="run_schema", node=RunConfig(algo=AlgoConfig()))
