@@ -207,6 +207,8 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
                       [0.0, level + seed, level + seed])
         _fake_run(tmp_path / "runs" / "main" / f"coma{seed}", "coma", 0.0, seed,
                   [0.0, 50.0 + seed, 50.0 + seed])
+        _fake_run(tmp_path / "runs" / "main" / f"maac{seed}", "maac", 0.0, seed,  # no tuned MAAC runs yet
+                  [0.0, 20.0 + seed, 20.0 + seed])
     written = reproduce.analyse(tmp_path, reps=100)
     assert tmp_path / "verdicts.md" in written and tmp_path / "table1_tuned.md" in written
     verdicts = (tmp_path / "verdicts.md").read_text()
@@ -215,6 +217,8 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
     assert row in preset and row in tuned  # the preset's COMA runs stand in the tuned comparison
     assert preset.split(row)[1].splitlines()[0].endswith("| does not hold |")
     assert tuned.split(row)[1].splitlines()[0].endswith("| holds |")
+    maac = "| DAMAC over the baselines | DAMAC | MAAC |"
+    assert maac in preset and maac not in tuned  # MAAC is tuned: its preset runs do not stand in
 
 
 @pytest.mark.parametrize("scale", sorted(reproduce.SCALES))
@@ -225,3 +229,9 @@ def test_every_scale_is_written_into_reproduction_md(scale):
     assert record["seeds"] == list(reproduce.SCALES[scale].seeds)
     if reproduce.SCALES[scale].seeds_by_method:
         assert all("/" in key for key in record["seeds_by_method"])
+
+
+def test_the_tuned_algorithms_are_those_the_tuned_methods_train():
+    from torchrl_damac.train.overrides import method_algorithm
+
+    assert {method_algorithm(m) for m in reproduce.TUNED_METHODS} == set(reproduce.TUNED_ALGORITHMS)
