@@ -296,9 +296,12 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
     written.append(out / "table3.md")
     schedules = {"the paper's preset": main_runs}
     if tuned_runs:  # COMA and MAPPO keep their own schedules: their preset runs stand in the tuned comparison
-        # (only theirs: a tuned method whose tuned runs have not run yet is absent, not its preset runs)
+        # (only theirs: a tuned method whose tuned runs have not run yet is absent, not its preset runs), on
+        # the scenarios where tuned runs exist
         tuned = f"the tuned schedule ({' '.join(TUNED)})"
-        schedules[tuned] = tuned_runs + [r for r in main_runs if r.algorithm not in TUNED_ALGORITHMS]
+        tuned_scenarios = {r.scenario for r in tuned_runs}
+        schedules[tuned] = tuned_runs + [r for r in main_runs if r.algorithm not in TUNED_ALGORITHMS
+                                         and r.scenario in tuned_scenarios]
         (out / "table1_tuned.md").write_text(table1_markdown(schedules[tuned], f"Table I under {tuned}",
                                                              PAPER_TABLE1, METHOD_ORDER, reps=reps))
         written.append(out / "table1_tuned.md")

@@ -187,12 +187,12 @@ def test_the_verdict_scale_runs_the_claims_seeds_and_the_tuned_schedule(capsys):
         assert c.get("algo.tau") == ("0.005" if group == "tuned" else None)
 
 
-def _fake_run(root: Path, algo: str, beta: float, seed: int, returns):
+def _fake_run(root: Path, algo: str, beta: float, seed: int, returns, env: str = "bottleneck"):
     from omegaconf import OmegaConf
 
     root.mkdir(parents=True)
     OmegaConf.save(OmegaConf.create({"algo": {"name": algo, "beta": beta, "entropy_coeff": 0.0},
-                                     "seed": seed, "env": {"name": "bottleneck"},
+                                     "seed": seed, "env": {"name": env},
                                      "train": {"episodes": 40 * (len(returns) - 1)}}),
                    root / "config.yaml")
     rows = ["episode,env_steps,updates,return,return_std,success,collisions,lambda"]
@@ -209,6 +209,9 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
                   [0.0, 50.0 + seed, 50.0 + seed])
         _fake_run(tmp_path / "runs" / "main" / f"maac{seed}", "maac", 0.0, seed,  # no tuned MAAC runs yet
                   [0.0, 20.0 + seed, 20.0 + seed])
+        for beta in (0.0, 1.0):  # Crossing Corridor has preset runs only
+            _fake_run(tmp_path / "runs" / "main" / f"cc_mappo{beta}_{seed}", "mappo", beta, seed,
+                      [0.0, 30.0 + seed, 30.0 + seed], env="crossing_corridor")
     written = reproduce.analyse(tmp_path, reps=100)
     assert tmp_path / "verdicts.md" in written and tmp_path / "table1_tuned.md" in written
     verdicts = (tmp_path / "verdicts.md").read_text()
@@ -219,6 +222,8 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
     assert tuned.split(row)[1].splitlines()[0].endswith("| holds |")
     maac = "| DAMAC over the baselines | DAMAC | MAAC |"
     assert maac in preset and maac not in tuned  # MAAC is tuned: its preset runs do not stand in
+    assert "## crossing_corridor, the paper's preset" in verdicts  # no tuned runs there: no tuned section
+    assert "## crossing_corridor, the tuned" not in verdicts
 
 
 @pytest.mark.parametrize("scale", sorted(reproduce.SCALES))
