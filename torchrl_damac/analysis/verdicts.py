@@ -223,10 +223,10 @@ _NOTE = (
     "Cells are means (no IQM: it trims nothing below 4 seeds and the tests compare all seeds). Effect: X - "
     "Y with rliable's 95% percentile bootstrap interval; P(X better): rliable's probability of improvement "
     "with its interval; p: two-sided, exact Mann-Whitney (ties: its exact permutation distribution) and "
-    "exact permutation of the difference of means. **holds**: p < 0.05 in the claimed direction with at "
-    "least the claim's seeds per cell (5; 10 for beta = 1 over beta = 0); **does not hold**: p < 0.05 in "
-    "the opposite direction; **undecided** otherwise (fewer seeds: a direction only, `>` or `<` X against "
-    "Y in the claimed sense).")
+    "exact permutation of the difference of means (a second look). **holds**: Mann-Whitney p < 0.05 in the "
+    "claimed direction with at least the claim's seeds per cell (5; 10 for beta = 1 over beta = 0); **does "
+    "not hold**: Mann-Whitney p < 0.05 in the opposite direction; **undecided** otherwise (fewer seeds: a "
+    "direction only, `>` or `<` X against Y in the claimed sense).")
 
 
 def verdict_markdown(results: Sequence[ClaimResult], title: str = "Verdicts") -> str:
