@@ -78,7 +78,6 @@ def _app(run_dir, *overrides):
                            "resume=auto", *TINY, *overrides], capture_output=True, text=True)
 
 
-@pytest.mark.slow  # launches the app in a subprocess
 @pytest.mark.parametrize("overrides, env_dir", [
     (["env=bottleneck"], "bottleneck"),
     (["env=crossing_corridor"], "crossing_corridor"),
@@ -94,6 +93,7 @@ def test_run_directories_name_the_scenario_so_a_sweep_over_scenarios_does_not_co
     assert hydra_cfg.run.dir.startswith(f"outputs/{env_dir}/damac_beta2.0/seed3/")
 
 
+@pytest.mark.slow  # launches the app in a subprocess
 def test_auto_resume_starts_continues_skips_and_refuses_another_run(tmp_path):
     run_dir = tmp_path / "run"
     first = _app(run_dir, "train.episodes=2")
