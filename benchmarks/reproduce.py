@@ -62,8 +62,6 @@ SCENARIOS = ("crossing_corridor", "bottleneck")
 #: COMA and MAPPO keep their own papers' schedules.
 TUNED = ("algo.tau=0.005",)
 TUNED_METHODS = ("damac", "damac_ent", "maac", "maddpg")
-#: the algorithms (``algo.name``) that :data:`TUNED_METHODS` train
-TUNED_ALGORITHMS = ("damac", "maac", "maddpg")
 
 
 @dataclass(frozen=True)
@@ -298,9 +296,12 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
     if tuned_runs:  # COMA and MAPPO keep their own schedules: their preset runs stand in the tuned comparison
         # (only theirs: a tuned method whose tuned runs have not run yet is absent, not its preset runs), on
         # the scenarios where tuned runs exist
+        from torchrl_damac.train.app import method_algorithm
+
         tuned = f"the tuned schedule ({' '.join(TUNED)})"
+        tuned_algorithms = {method_algorithm(m) for m in TUNED_METHODS}
         tuned_scenarios = {r.scenario for r in tuned_runs}
-        schedules[tuned] = tuned_runs + [r for r in main_runs if r.algorithm not in TUNED_ALGORITHMS
+        schedules[tuned] = tuned_runs + [r for r in main_runs if r.algorithm not in tuned_algorithms
                                          and r.scenario in tuned_scenarios]
         (out / "table1_tuned.md").write_text(table1_markdown(schedules[tuned], f"Table I under {tuned}",
                                                              PAPER_TABLE1, METHOD_ORDER, reps=reps))

@@ -234,9 +234,3 @@ def test_every_scale_is_written_into_reproduction_md(scale):
     assert record["seeds"] == list(reproduce.SCALES[scale].seeds)
     if reproduce.SCALES[scale].seeds_by_method:
         assert all("/" in key for key in record["seeds_by_method"])
-
-
-def test_the_tuned_algorithms_are_those_the_tuned_methods_train():
-    from torchrl_damac.train.overrides import method_algorithm
-
-    assert {method_algorithm(m) for m in reproduce.TUNED_METHODS} == set(reproduce.TUNED_ALGORITHMS)

@@ -153,11 +153,11 @@ class RunConfig:
             bad("env.name", e.name, f"known scenarios are {sorted(SCENARIOS)} (the maps in {MAPS_DIR}), "
                 f"{CUSTOM} with env.map_file=PATH (a map file of your own), or {VMAS} with "
                 "env.scenario=NAME (a VMAS scenario)")
-        if e.name != VMAS and (e.scenario is not None or e.scenario_kwargs or e.ignore_scenario_done):
-            key, value = (("env.scenario", e.scenario) if e.scenario is not None else
-                          ("env.scenario_kwargs", dict(e.scenario_kwargs)) if e.scenario_kwargs else
-                          ("env.ignore_scenario_done", e.ignore_scenario_done))
-            bad(key, value, f"only read with env.name={VMAS} (a VMAS scenario), and env.name={e.name} is "
+        vmas_keys = {"env.scenario": e.scenario, "env.scenario_kwargs": dict(e.scenario_kwargs),
+                     "env.ignore_scenario_done": e.ignore_scenario_done}
+        given = [(key, value) for key, value in vmas_keys.items() if value not in (None, {}, False)]
+        if e.name != VMAS and given:
+            bad(*given[0], f"only read with env.name={VMAS} (a VMAS scenario), and env.name={e.name} is "
                 "one of ours; give env=vmas env.scenario=NAME, or leave it out")
         if e.name == VMAS:
             self._validate_vmas(bad)
