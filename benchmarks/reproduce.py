@@ -408,7 +408,8 @@ def main(argv=None) -> None:
     parser.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=list(SCENARIOS))
     parser.add_argument("--methods", nargs="+", choices=DAMAC_METHODS + BASELINES, default=None,
                         help="only these method= names (default: all)")
-    parser.add_argument("--seeds", type=int, nargs="+", default=None, help="replace the scale's seeds")
+    parser.add_argument("--seeds", type=int, nargs="+", default=None,
+                        help="replace the scale's seeds (every method's and scenario's)")
     parser.add_argument("--episodes", type=int, default=None,
                         help="replace the scale's episodes (every table)")
     parser.add_argument("--betas", type=float, nargs="+", default=None,
@@ -422,7 +423,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     scale = SCALES[args.scale]
     if args.seeds:
-        scale = replace(scale, seeds=tuple(args.seeds), seeds_by_scenario={})
+        scale = replace(scale, seeds=tuple(args.seeds), seeds_by_scenario={}, seeds_by_method={})
     if args.betas:
         scale = replace(scale, betas=tuple(args.betas))
     if args.episodes:

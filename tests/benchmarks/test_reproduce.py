@@ -187,6 +187,19 @@ def test_the_verdict_scale_runs_the_claims_seeds_and_the_tuned_schedule(capsys):
         assert c.get("algo.tau") == ("0.005" if group == "tuned" else None)
 
 
+def test_seeds_replace_every_cells_seeds_the_headlines_too(capsys):
+    """--seeds replaces the verdict scale's 10 DAMAC seeds as well as everyone else's 5 (Table III's beta 2
+    cell: 5 seeds of DAMAC), and --betas its betas."""
+    import shlex
+
+    reproduce.main(["--scale", "verdict", "--dry-run", "--side-by-side", "--scenarios", "bottleneck",
+                    "--methods", "damac", "--seeds", "0", "1", "2", "3", "4", "--betas", "2"])
+    commands = [dict(w.split("=", 1) for w in shlex.split(line)[4:] if "=" in w)
+                for line in capsys.readouterr().out.splitlines()]
+    assert [(c["method"], c["seed"], c["train.num_seeds"], c["algo.beta"]) for c in commands] == [
+        ("damac", "0", "5", "2")] * 2  # the paper's preset, then the tuned schedule
+
+
 def _fake_run(root: Path, algo: str, beta: float, seed: int, returns, env: str = "bottleneck"):
     from omegaconf import OmegaConf
 
