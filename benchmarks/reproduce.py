@@ -133,7 +133,9 @@ SCALES = {
     # --side-by-side (run it again to go on: finished runs are skipped)
     # Crossing Corridor, 1500 episodes: MAPPO learns there (seed 0: greedy success 0.46 at 1000 episodes in
     # 255 s); DAMAC with the entropy bonus is the off-policy candidate, not yet shown to learn there (about
-    # 0.5 episodes/s, some 50 min a 1500-episode run; runs at tau 0.001 learned nothing by 800 episodes)
+    # 0.5-0.7 episodes/s, some 35-50 min a 1500-episode run; runs at tau 0.001 learned nothing by 800
+    # episodes, a tau 0.005 probe of seed 0 reached greedy success 0.06 at most by 1600:
+    # benchmarks/results/corridor_probe_damac)
     "verdict": Scale(
         seeds=(0, 1, 2, 3, 4), episodes={"bottleneck": 1000, "crossing_corridor": 1500}, betas=(0.0, 1.0),
         baseline_betas=(0.0, 1.0), long_steps=0, long_episodes=0, long_table=False,
