@@ -168,3 +168,30 @@ def test_a_missing_vmas_says_what_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "vmas.simulator", None)
     with pytest.raises(ImportError, match=r'pip install "torchrl_damac\[vmas\]"'):
         adapter._vmas()
+
+
+def test_pictures_take_the_scenarios_own_options(tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pictured = []
+
+    def record(env, path):  # VMAS's render is slow: the test checks which env would be drawn, and where
+        pictured.append((vmas_wall_map(env), path))
+        return plt.figure()
+
+    monkeypatch.setattr(adapter, "vmas_lambda_figure", record)
+    written = adapter.write_vmas_lambda_figures(tmp_path, ["passage"], scenario_kwargs={"n_passages": 4})
+    assert written == [tmp_path / "vmas_lambda_passage_n_passages4.png"] == [pictured[0][1]]
+    one_gap = vmas_wall_map(make_vmas_env("passage", num_envs=1, seed=0))
+    assert len(pictured[0][0].boxes) == len(one_gap.boxes) - 3  # 4 blocks of the wall removed, not 1
+
+
+def test_scenario_options_from_the_command_line():
+    assert adapter._scenario_option("n_passages=4") == ("n_passages", 4)
+    assert adapter._scenario_option("shared_reward=True") == ("shared_reward", True)
+    assert adapter._scenario_option("mode=fast") == ("mode", "fast")
+    with pytest.raises(ValueError, match=r"KEY=VALUE .* got 'n_passages'"):
+        adapter._scenario_option("n_passages")

@@ -485,9 +485,13 @@ def _cropped(image: np.ndarray, margin: int = 12) -> np.ndarray:
 
 
 def write_vmas_lambda_figures(out, tasks: Sequence[str] = ("give_way", "passage"), *, cell_size=None,
-                              seed: int = 0) -> list:
+                              seed: int = 0, scenario_kwargs: dict | None = None) -> list:
     """Write ``out/vmas_lambda_<task>.png`` (:func:`vmas_lambda_figure`, one environment after a reset)
-    per VMAS task; returns the paths."""
+    per VMAS task; returns the paths.
+
+    ``scenario_kwargs`` (the scenarios' own options, e.g. ``{"n_passages": 4}`` for ``passage``) go to
+    every task, and name the file: ``vmas_lambda_passage_n_passages4.png``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -496,14 +500,32 @@ def write_vmas_lambda_figures(out, tasks: Sequence[str] = ("give_way", "passage"
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    scenario_kwargs = dict(scenario_kwargs or {})
+    suffix = "".join(f"_{key}{value}" for key, value in sorted(scenario_kwargs.items()))
     written = []
     for task in tasks:
-        env = make_vmas_env(task, num_envs=1, seed=seed, lambda_kwargs={"cell_size": cell_size})
+        env = make_vmas_env(task, num_envs=1, seed=seed, lambda_kwargs={"cell_size": cell_size},
+                            **scenario_kwargs)
         env.reset()
-        fig = vmas_lambda_figure(env, out / f"vmas_lambda_{task}.png")
+        path = out / f"vmas_lambda_{task}{suffix}.png"
+        fig = vmas_lambda_figure(env, path)
         plt.close(fig)
-        written.append(out / f"vmas_lambda_{task}.png")
+        written.append(path)
     return written
+
+
+def _scenario_option(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of the command line, VALUE read as Python's literal where it is one (``4``, ``0.1``,
+    ``True``), else kept as text."""
+    import ast
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise ValueError(f"a scenario option is KEY=VALUE (e.g. n_passages=4), got {text!r}")
+    try:
+        return key, ast.literal_eval(value)
+    except (ValueError, SyntaxError):
+        return key, value
 
 
 if __name__ == "__main__":  # python -m torchrl_damac.integrations.vmas [TASK ...] --out docs/img
@@ -513,6 +535,10 @@ if __name__ == "__main__":  # python -m torchrl_damac.integrations.vmas [TASK ..
     parser.add_argument("tasks", nargs="*", default=["give_way", "passage"])
     parser.add_argument("--out", default="docs/img")
     parser.add_argument("--cell-size", type=float, default=None)
+    parser.add_argument("--scenario-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario's own option e.g. n_passages=4 (repeatable)")
     args = parser.parse_args()
-    for written in write_vmas_lambda_figures(args.out, args.tasks, cell_size=args.cell_size):
+    options = dict(_scenario_option(text) for text in args.scenario_option)
+    for written in write_vmas_lambda_figures(args.out, args.tasks, cell_size=args.cell_size,
+                                             scenario_kwargs=options):
         print(written)
