@@ -536,7 +536,7 @@ if __name__ == "__main__":  # python -m torchrl_damac.integrations.vmas [TASK ..
     parser.add_argument("--out", default="docs/img")
     parser.add_argument("--cell-size", type=float, default=None)
     parser.add_argument("--scenario-option", action="append", default=[], metavar="KEY=VALUE",
-                        help="a scenario's own option e.g. n_passages=4 (repeatable)")
+                        help="a scenario's own option, e.g. n_passages=4 (repeatable)")
     args = parser.parse_args()
     options = dict(_scenario_option(text) for text in args.scenario_option)
     for written in write_vmas_lambda_figures(args.out, args.tasks, cell_size=args.cell_size,
