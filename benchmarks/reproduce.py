@@ -19,7 +19,8 @@ one command.
    ``table2.md``, ``table3.md``, ``fig2.png`` (mean ± std curves), ``fig3.png`` / ``fig4.png`` (heatmaps
    early / middle / late, Crossing Corridor / Bottleneck), ``results.json`` (marl-eval's raw-data
    layout), ``verdicts.md`` (each claim of the paper decided per scenario and schedule,
-   :mod:`torchrl_damac.analysis.verdicts`), ``<scenario>.gif`` (a greedy episode of trained DAMAC) and
+   :mod:`torchrl_damac.analysis.verdicts`), ``verdict_summary.md`` (the same, one row a claim),
+   ``<scenario>.gif`` (a greedy episode of trained DAMAC) and
    ``reproduction.md`` (the command, the scale and the wall time).
 
 Scales (``SCALES`` below says exactly what each runs):
@@ -265,7 +266,7 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
                                                      table1_markdown, table3_markdown)
     from torchrl_damac.analysis.runs import find_runs
 
-    from torchrl_damac.analysis.verdicts import decide, verdict_markdown
+    from torchrl_damac.analysis.verdicts import decide, verdict_markdown, verdict_summary_markdown
 
     def runs_of(group: str):
         return find_runs(out / "runs" / group) if (out / "runs" / group).exists() else []
@@ -308,9 +309,10 @@ def analyse(out: Path, reps: int = 2000) -> list[Path]:
         (out / "table1_tuned.md").write_text(table1_markdown(schedules[tuned], f"Table I under {tuned}",
                                                              PAPER_TABLE1, METHOD_ORDER, reps=reps))
         written.append(out / "table1_tuned.md")
-    (out / "verdicts.md").write_text(verdict_markdown(decide(schedules, reps=reps),
-                                                      "Verdicts: the paper's claims"))
-    written.append(out / "verdicts.md")
+    decided = decide(schedules, reps=reps)
+    (out / "verdicts.md").write_text(verdict_markdown(decided, "Verdicts: the paper's claims"))
+    (out / "verdict_summary.md").write_text(verdict_summary_markdown(decided, "The verdict table"))
+    written += [out / "verdicts.md", out / "verdict_summary.md"]
     with warnings.catch_warnings(record=True) as left_out:
         warnings.simplefilter("always", MarlEvalWarning)
         written.append(write_marl_eval(main_runs + long_runs, out / "results.json", per_task=True))

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from torchrl_damac.analysis.runs import find_runs, read_run
-from torchrl_damac.analysis.verdicts import METRICS, decide, paper_claims, verdict_markdown
+from torchrl_damac.analysis.verdicts import (METRICS, decide, paper_claims, verdict_markdown,
+                                            verdict_summary_markdown)
 
 pytest.importorskip("rliable")
 
@@ -100,6 +101,22 @@ def test_the_table_has_a_row_per_claim_and_metric(tmp_path, write_run):
     table = verdict_markdown(results)
     assert table.count("| lambda helps other algorithms | MAPPO (+lambda, beta=1) | MAPPO |") == len(METRICS)
     assert "## bottleneck, preset" in table and "Budget: 500 episodes" in table
+
+
+def test_the_summary_has_a_row_per_claim_and_a_column_per_metric(tmp_path, write_run):
+    _cell(write_run, tmp_path, "damac", 100.0, 5)
+    _cell(write_run, tmp_path, "maac", 10.0, 5, algo="maac", beta=0.0)
+    _cell(write_run, tmp_path, "coma", 1000.0, 5, algo="coma", beta=0.0)
+    summary = verdict_summary_markdown(_results(tmp_path))
+    header = next(line for line in summary.splitlines() if line.startswith("| scenario |"))
+    assert header.endswith("| " + " | ".join(m.name for m in METRICS) + " |")
+    rows = [line.split(" | ") for line in summary.splitlines() if line.startswith("| bottleneck |")]
+    assert [(r[3], r[4], r[5], r[6]) for r in rows] == [("DAMAC", "MAAC", "5 vs 5", "500"),
+                                                       ("DAMAC", "COMA", "5 vs 5", "500")]
+    p = f"{2 / math.comb(10, 5):.3f}"
+    assert rows[0][7] == f"**holds**: 90 [88, 92], p {p}"  # highest greedy return: 100-104 against 10-14
+    assert rows[1][7] == f"**does not hold**: -900 [-902, -898], p {p}"
+    assert rows[0][8].startswith("undecided") and rows[0][9].startswith("undecided")  # success: no data
 
 
 def test_wall_time_is_read_from_a_compressed_train_csv(tmp_path, write_run):

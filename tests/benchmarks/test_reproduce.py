@@ -233,6 +233,12 @@ def test_the_analysis_decides_each_schedule_with_coma_and_mappo_from_the_preset(
     assert row in preset and row in tuned  # the preset's COMA runs stand in the tuned comparison
     assert preset.split(row)[1].splitlines()[0].endswith("| does not hold |")
     assert tuned.split(row)[1].splitlines()[0].endswith("| holds |")
+    summary = (tmp_path / "verdict_summary.md").read_text()
+    assert tmp_path / "verdict_summary.md" in written
+    [tuned_coma] = [line for line in summary.splitlines()
+                    if line.startswith("| bottleneck | the tuned schedule (algo.tau=0.005) | "
+                                       "DAMAC over the baselines | DAMAC | COMA |")]
+    assert tuned_coma.split(" | ")[7].startswith("**holds**: ")
     maac = "| DAMAC over the baselines | DAMAC | MAAC |"
     assert maac in preset and maac not in tuned  # MAAC is tuned: its preset runs do not stand in
     assert "## crossing_corridor, the paper's preset" in verdicts  # no tuned runs there: no tuned section

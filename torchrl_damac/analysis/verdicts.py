@@ -30,7 +30,8 @@ import numpy as np
 from .metrics import smooth, summarise_times, time_to_success
 from .runs import Run
 
-__all__ = ["Metric", "METRICS", "Claim", "ClaimResult", "paper_claims", "decide", "verdict_markdown"]
+__all__ = ["Metric", "METRICS", "Claim", "ClaimResult", "paper_claims", "decide", "verdict_markdown",
+           "verdict_summary_markdown"]
 
 BASELINE_TITLES = ("MAAC", "COMA", "MADDPG", "MAPPO")
 #: the DAMAC variants at beta = 1 whose claims are tested, and their beta = 0 twins
@@ -255,3 +256,39 @@ def verdict_markdown(results: Sequence[ClaimResult], title: str = "Verdicts") ->
         lines.append("")
     return "\n".join(lines)
 
+
+
+def _status(result: ClaimResult) -> str:
+    v = result.verdict
+    if v.status != "undecided":
+        return f"**{v.status}**"
+    return "undecided" + {">": " (better)", "<": " (worse)", "=": ""}[v.direction]
+
+
+def verdict_summary_markdown(results: Sequence[ClaimResult], title: str = "The verdict table") -> str:
+    """The verdict table at a glance: one row per claim (scenario, schedule, X against Y), one column per
+    metric with its verdict, effect X - Y [95% CI] and exact Mann-Whitney p (the rows of
+    :func:`verdict_markdown`, folded)."""
+    metrics: list[str] = []
+    claims: dict[tuple, dict[str, ClaimResult]] = {}
+    for r in results:
+        if r.metric.name not in metrics:
+            metrics.append(r.metric.name)
+        claims.setdefault((r.scenario, r.schedule, r.claim), {})[r.metric.name] = r
+    lines = [f"# {title}", "",
+             "One row per claim; each metric's cell: verdict, effect X - Y [95% CI], exact Mann-Whitney p "
+             "(the rules, the cells' values and P(X better) are in verdicts.md). Budget: the last evaluation "
+             "of both cells, in episodes.", "",
+             _row("scenario", "schedule", "claim", "X", "Y", "seeds", "budget", *metrics),
+             "|" + "---|" * (7 + len(metrics))]
+    for (scenario, schedule, claim), by_metric in claims.items():
+        first = next(iter(by_metric.values()))
+        cells = []
+        for name in metrics:
+            r = by_metric.get(name)
+            cells.append("" if r is None else
+                         f"{_status(r)}: {_effect(r)}, p {r.comparison.p_mann_whitney:.3f}")
+        lines.append(_row(scenario, schedule, claim.family, claim.x, claim.y,
+                          f"{first.comparison.n_x} vs {first.comparison.n_y}", f"{first.budget:.0f}", *cells))
+    lines.append("")
+    return "\n".join(lines)
