@@ -2,7 +2,7 @@
 # `damac-train env=vmas env.scenario=give_way method=damac algo.beta=1`. VMAS's own map, agents and physics
 # run; lambda (VmasLambda) is read off the walls of its world (docs/guide/lambda_any_env.md). Our maps' keys
 # (map_file, routes, n_agents, agent_radius, cell_size, integrator, ...) are errors here: a scenario's own
-# options go in env.scenario_kwargs, e.g. env.scenario_kwargs.obs_noise=0.01.
+# options go in env.scenario_kwargs, e.g. +env.scenario_kwargs.obs_noise=0.01 (+: a new key).
 defaults:
   - env_schema
 name: vmas

@@ -52,6 +52,12 @@ def test_method_keys_are_checked_against_the_method_algorithm():
     check_overrides(["method=damac,maac", "algo.heads=2"])  # a sweep over methods: each run checks its own
 
 
+def test_a_scenarios_own_options_are_free_form_keys():
+    check_overrides(["env=vmas", "env.scenario=passage", "+env.scenario_kwargs.n_passages=4"])
+    with pytest.raises(ValueError, match=r"config key env.scenario_kwrgs.n_passages does not exist; env has"):
+        check_overrides(["env=vmas", "+env.scenario_kwrgs.n_passages=4"])
+
+
 @pytest.mark.parametrize("launcher, plugin", [("submitit_slurm", "hydra_plugins.hydra_submitit_launcher"),
                                              ("submitit_slurm_cpu", "hydra_plugins.hydra_submitit_launcher"),
                                              ("ray_local", "hydra_plugins.hydra_ray_launcher")])

@@ -117,6 +117,8 @@ def check_overrides(overrides) -> None:
                 where = ".".join(key.split(".")[:depth]) or "the top level"
                 raise ValueError(f"config key {key} does not exist; {where} has {sorted(fields)}")
             node = typing.get_type_hints(node)[part]
+            if typing.get_origin(node) is dict:
+                break  # a free-form mapping (env.scenario_kwargs): its keys are the scenario's own
             if node is typing.get_type_hints(RunConfig)["algo"]:
                 if algo_name not in ALGORITHMS:
                     break  # a sweep over algorithms: each run's composition checks its own keys
