@@ -98,6 +98,8 @@ def test_verdicts():
     assert (v.status, v.direction) == ("holds", ">") and str(v) == "holds: p = 0.002 < 0.05"
     assert verdict(separated, claim="<").status == "does not hold"  # the opposite is significant
     assert verdict(compare(low, high, reps=100)).status == "does not hold"
+    far = compare([float(v) for v in range(100, 110)], [float(v) for v in range(10)], reps=100)
+    assert str(verdict(far)) == "holds: p < 0.001"  # 2 / C(20, 10), not "p = 0.000"
     # the lambda headline wants 10 seeds: 6 are only a direction, however clear
     v = verdict(separated, min_n=10)
     assert (v.status, v.direction) == ("undecided", ">") and "too few seeds (6 vs 6, < 10)" in v.reason

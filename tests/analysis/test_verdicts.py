@@ -119,6 +119,15 @@ def test_the_summary_has_a_row_per_claim_and_a_column_per_metric(tmp_path, write
     assert rows[0][8].startswith("undecided") and rows[0][9].startswith("undecided")  # success: no data
 
 
+def test_a_p_value_below_a_thousandth_is_not_printed_as_zero(tmp_path, write_run):
+    _cell(write_run, tmp_path, "damac", 100.0, 10)
+    _cell(write_run, tmp_path, "damac_b0", 10.0, 10, beta=0.0)
+    [result] = [r for r in _results(tmp_path) if r.metric.name == "highest greedy return"]
+    assert result.comparison.p_mann_whitney == pytest.approx(2 / math.comb(20, 10))  # 1.1e-5
+    assert "| < 0.001 | < 0.001 | holds |" in verdict_markdown([result])
+    assert "**holds**: 90 [87, 93], p < 0.001" in verdict_summary_markdown([result])
+
+
 def test_wall_time_is_read_from_a_compressed_train_csv(tmp_path, write_run):
     path = write_run(tmp_path, "run", [0.0, 1.0, 2.0])
     rows = [{"episode": e, "wall_time": 10.0 * e} for e in (50, 100, 150, 200)]

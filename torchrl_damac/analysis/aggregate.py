@@ -286,8 +286,9 @@ def verdict(comparison: Comparison, min_n: int = 5, alpha: float = 0.05, claim: 
     if min(c.n_x, c.n_y) < min_n:
         return Verdict("undecided", f"too few seeds ({c.n_x} vs {c.n_y}, < {min_n}): a direction only",
                        direction)
+    significant = "p < 0.001" if p < 0.0005 else f"p = {p:.3f} < {alpha:g}"
     if p < alpha and direction == claim:
-        return Verdict("holds", f"p = {p:.3f} < {alpha:g}", direction)
+        return Verdict("holds", significant, direction)
     if p < alpha and direction != "=":
-        return Verdict("does not hold", f"the opposite is significant, p = {p:.3f} < {alpha:g}", direction)
+        return Verdict("does not hold", f"the opposite is significant, {significant}", direction)
     return Verdict("undecided", f"p = {p:.2f} >= {alpha:g}", direction)

@@ -211,6 +211,11 @@ def _effect(result: ClaimResult) -> str:
     return f"{sign * c.difference + 0.0:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+def _p(value: float) -> str:
+    """A p-value to 3 decimals; one that rounds to 0.000 is ``< 0.001``."""
+    return "< 0.001" if value < 0.0005 else f"{value:.3f}"
+
+
 def _row(*cells) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
@@ -251,8 +256,8 @@ def verdict_markdown(results: Sequence[ClaimResult], title: str = "Verdicts") ->
             lines.append(_row(r.claim.family, r.claim.x, r.claim.y, r.metric.name, f"{c.n_x} vs {c.n_y}",
                               r.metric.show(r.x_runs), r.metric.show(r.y_runs), _effect(r),
                               f"{c.probability:.2f} [{c.probability_low:.2f}, {c.probability_high:.2f}]",
-                              f"{c.p_mann_whitney:.3f}",
-                              "-" if c.p_permutation is None else f"{c.p_permutation:.3f}", status))
+                              _p(c.p_mann_whitney), "-" if c.p_permutation is None else _p(c.p_permutation),
+                              status))
         lines.append("")
     return "\n".join(lines)
 
@@ -287,7 +292,7 @@ def verdict_summary_markdown(results: Sequence[ClaimResult], title: str = "The v
         for name in metrics:
             r = by_metric.get(name)
             cells.append("" if r is None else
-                         f"{_status(r)}: {_effect(r)}, p {r.comparison.p_mann_whitney:.3f}")
+                         f"{_status(r)}: {_effect(r)}, p {_p(r.comparison.p_mann_whitney)}")
         lines.append(_row(scenario, schedule, claim.family, claim.x, claim.y,
                           f"{first.comparison.n_x} vs {first.comparison.n_y}", f"{first.budget:.0f}", *cells))
     lines.append("")
