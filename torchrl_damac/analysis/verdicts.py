@@ -262,8 +262,8 @@ def verdict_markdown(results: Sequence[ClaimResult], title: str = "Verdicts") ->
     return "\n".join(lines)
 
 
-
 def _status(result: ClaimResult) -> str:
+    """The verdict in bold where it decides, else "undecided" with the side the cells lean to."""
     v = result.verdict
     if v.status != "undecided":
         return f"**{v.status}**"
