@@ -6,8 +6,8 @@ For every run directory under ``SWEEP_DIR`` that holds ``finished.json`` (a run 
 episodes), copy ``finished.json``, ``eval.csv``, ``config.yaml`` and ``train.csv`` compressed as
 ``train.csv.gz`` to the same relative path under ``DEST_DIR``; nothing else (no ``.hydra/``, logs,
 checkpoints, trajectories or figures). A run already kept with the same ``finished.json`` is left as it
-is; ``commands.txt`` (the sweep's exact commands, as ``benchmarks/decisive_experiments.sh`` writes it) is
-copied too.
+is; the lines of ``commands.txt`` (the sweep's exact commands, as ``benchmarks/decisive_experiments.sh``
+writes it) that ``DEST_DIR/commands.txt`` lacks are appended to it (an earlier sweep's commands there stay).
 """
 from __future__ import annotations
 
@@ -39,7 +39,12 @@ def keep_runs(source: Path, dest: Path) -> list[Path]:
         copied.append(target)
     if (source / "commands.txt").exists():
         dest.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(source / "commands.txt", dest / "commands.txt")
+        log = dest / "commands.txt"
+        kept = set(log.read_text().splitlines()) if log.exists() else set()
+        new = [line for line in (source / "commands.txt").read_text().splitlines() if line not in kept]
+        if new:
+            with log.open("a") as f:
+                f.write("".join(f"{line}\n" for line in new))
     return copied
 
 
