@@ -43,8 +43,11 @@ def keep_runs(source: Path, dest: Path) -> list[Path]:
         kept = set(log.read_text().splitlines()) if log.exists() else set()
         new = [line for line in (source / "commands.txt").read_text().splitlines() if line not in kept]
         if new:
+            # a kept file edited by hand may lack its final newline: the first new line must not join its last
+            text = log.read_text() if log.exists() else ""
+            joint = "\n" if text and not text.endswith("\n") else ""
             with log.open("a") as f:
-                f.write("".join(f"{line}\n" for line in new))
+                f.write(joint + "".join(f"{line}\n" for line in new))
     return copied
 
 

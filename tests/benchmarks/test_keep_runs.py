@@ -26,3 +26,13 @@ def test_finished_runs_are_kept_and_earlier_commands_stay(tmp_path):
     assert (dest / "commands.txt").read_text() == "earlier command\nshared command\nnew command\n"
     assert keep_runs(sweep, dest) == []  # again: nothing new, no line twice
     assert (dest / "commands.txt").read_text() == "earlier command\nshared command\nnew command\n"
+
+
+def test_new_commands_start_on_their_own_line_after_a_file_without_a_final_newline(tmp_path):
+    sweep, dest = tmp_path / "sweep", tmp_path / "kept"
+    sweep.mkdir()
+    dest.mkdir()
+    (sweep / "commands.txt").write_text("new command\n")
+    (dest / "commands.txt").write_text("earlier command")
+    keep_runs(sweep, dest)
+    assert (dest / "commands.txt").read_text() == "earlier command\nnew command\n"
