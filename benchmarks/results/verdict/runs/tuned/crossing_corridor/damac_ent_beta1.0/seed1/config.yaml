@@ -1,0 +1,66 @@
+env:
+  name: crossing_corridor
+  num_envs: 8
+  max_steps: null
+  n_agents: null
+  integrator: velocity_first
+  compile_step: false
+  separate_spawns: true
+  lambda_resolution: null
+  lambda_connectivity: 8
+  lambda_floor: 0.5
+  map_file: null
+  routes: null
+  agent_radius: null
+  cell_size: 0.25
+  scenario: null
+  scenario_kwargs: {}
+  ignore_scenario_done: false
+algo:
+  name: damac
+  beta: 1.0
+  gamma: 0.99
+  lr_actor: 0.001
+  lr_critic: 0.001
+  hidden: 128
+  depth: 2
+  share_params: false
+  max_grad_norm: null
+  critic_max_grad_norm: null
+  lambda_shaping: next
+  lambda_reading: next
+  lambda_in_actor: true
+  entropy_coeff: 0.01
+  entropy_in_target: true
+  tau: 0.005
+  normalise_rewards: false
+  clip_per_agent: false
+  precision: fp32
+train:
+  episodes: 1500
+  buffer_size: 1000000
+  batch_size: 1024
+  steps_per_update: 100
+  updates_per_cycle: 4
+  steps_per_batch: null
+  eval_every: 40
+  eval_episodes: 8
+  eval_seed: 12345
+  checkpoint_every: 100
+  checkpoint_buffer: true
+  keep_checkpoints: 0
+  keep_best: false
+  log_video: false
+  callbacks: []
+  heatmap_episodes: 8
+  figures: all
+  progress: false
+  threads: 1
+  num_seeds: 1
+logger:
+  backend: none
+  project: torchrl_damac
+  offline: true
+seed: 1
+device: cpu
+resume: null
