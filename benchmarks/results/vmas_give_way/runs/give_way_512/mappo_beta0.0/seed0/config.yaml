@@ -1,0 +1,65 @@
+env:
+  name: vmas
+  num_envs: 512
+  max_steps: 200
+  n_agents: null
+  integrator: velocity_first
+  compile_step: false
+  separate_spawns: true
+  lambda_resolution: null
+  lambda_connectivity: 8
+  lambda_floor: 0.5
+  map_file: null
+  routes: null
+  agent_radius: null
+  cell_size: null
+  scenario: give_way
+  scenario_kwargs: {}
+  ignore_scenario_done: false
+algo:
+  name: mappo
+  beta: 0.0
+  gamma: 0.99
+  lr_actor: 0.0005
+  lr_critic: 0.0005
+  hidden: 128
+  depth: 2
+  share_params: true
+  max_grad_norm: 10.0
+  critic_max_grad_norm: null
+  lambda_shaping: next
+  value: per_agent
+  gae_lambda: 0.95
+  clip_epsilon: 0.2
+  entropy_coeff: 0.01
+  epochs: 10
+  minibatches: 64
+  critic_coeff: 1.0
+train:
+  episodes: 10240
+  buffer_size: 1000000
+  batch_size: 1024
+  steps_per_update: 100
+  updates_per_cycle: 4
+  steps_per_batch: null
+  eval_every: 1024
+  eval_episodes: 8
+  eval_seed: 12345
+  checkpoint_every: 2048
+  checkpoint_buffer: true
+  keep_checkpoints: 0
+  keep_best: false
+  log_video: false
+  callbacks: []
+  heatmap_episodes: 8
+  figures: all
+  progress: false
+  threads: 1
+  num_seeds: 1
+logger:
+  backend: none
+  project: torchrl_damac
+  offline: true
+seed: 0
+device: cpu
+resume: null
