@@ -40,11 +40,11 @@ def keep_runs(source: Path, dest: Path) -> list[Path]:
     if (source / "commands.txt").exists():
         dest.mkdir(parents=True, exist_ok=True)
         log = dest / "commands.txt"
-        kept = set(log.read_text().splitlines()) if log.exists() else set()
+        text = log.read_text() if log.exists() else ""
+        kept = set(text.splitlines())
         new = [line for line in (source / "commands.txt").read_text().splitlines() if line not in kept]
         if new:
             # a kept file edited by hand may lack its final newline: the first new line must not join its last
-            text = log.read_text() if log.exists() else ""
             joint = "\n" if text and not text.endswith("\n") else ""
             with log.open("a") as f:
                 f.write(joint + "".join(f"{line}\n" for line in new))
